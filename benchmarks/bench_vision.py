@@ -15,7 +15,7 @@ import numba
 import numpy as np
 import pytest
 
-from robokit.vision.calibration import calibrate_hand_eye, detect_chessboard
+from robokit.vision.calibration import calibrate_hand_eye
 from robokit.vision.camera import PinholeCamera
 from robokit.vision.detection import detect_parts, detect_thesis
 from robokit_world.camera_sim import NoiseModel
@@ -104,15 +104,34 @@ def test_render(benchmark, scene, size, noise, threads):
     assert bgr.shape == (cam.height, cam.width, 3) and depth.shape == cam.shape
 
 
-def test_detect_chessboard_640x480(benchmark, one_thread):
-    cam, pattern, corners, _, images, _ = cv.board_views(n=1)
-    obs = benchmark(detect_chessboard, images[0], cam, pattern, corners)
+@pytest.mark.parametrize("kind", ["chessboard", "charuco"])
+def test_detect_board_640x480(benchmark, one_thread, kind):
+    _, detect, _, images, _ = cv.board_views(n=1, kind=kind)
+    obs = benchmark(detect, images[0])
     assert obs is not None
 
 
+def test_detect_parts_with_catalogue(benchmark, one_thread):
+    # two 5 cm cubes side by side (one clean 10 x 5 cm rectangle), split by the part catalogue
+    from robokit.vision.detection import DetectionParams
+
+    s = cv.SimScene()
+    s.add_floor()
+    s.add_table("table", cv.TABLE, cv.TABLE_XY)
+    for x in (1.0, 1.05):
+        T = np.eye(4)
+        T[:3, 3] = [x, 0.0, cv.TABLE[2] + 0.025]
+        s.add_box(f"b{x}", (0.05, 0.05, 0.05), T, "red")
+    cam, T_wc = CAMERAS["640x480"]
+    bgr, depth = s.render(cam, T_wc, noise=NoiseModel(), seed=5)
+    params = DetectionParams(part_sizes=[(0.05, 0.05, 0.05)])
+    dets = benchmark(detect_parts, bgr, depth, cam, T_wc, ("red",), params)
+    assert len(dets) == 2 and all(d.merged and d.part_index == 0 for d in dets)
+
+
 def test_calibrate_hand_eye_12_stations(benchmark, one_thread):
-    cam, pattern, corners, A, images, _ = cv.board_views()
-    obs = [detect_chessboard(im, cam, pattern, corners) for im in images]
+    _, detect, A, images, _ = cv.board_views()
+    obs = [detect(im) for im in images]
     keep = [i for i, o in enumerate(obs) if o is not None]
     B = np.array([obs[i].T_camera_board for i in keep])
     res = benchmark(calibrate_hand_eye, A[keep], B)

@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from robokit.spatial import invert_transform, matrix_from_rpy, pose_error, rot_z
-from robokit.vision.calibration import calibrate_hand_eye, detect_chessboard
+from robokit.vision.calibration import CharucoBoard, calibrate_hand_eye, detect_charuco, detect_chessboard
 from robokit.vision.camera import PinholeCamera, look_at
 from robokit.vision.detection import detect_parts, detect_thesis
 from robokit_world.camera_sim import NoiseModel, SimScene, draw_detections
@@ -119,7 +119,12 @@ def trimesh_depth(mesh, cam, T_wc):
     return depth.reshape(cam.shape)
 
 
-def board_views(n=12, seed=1, noise=None, cam=None):
+#: the ChArUco board of the calibration comparison (about the chessboard's size) and of the tests
+CHARUCO = CharucoBoard((9, 6), 0.035, 0.027)
+
+
+def board_views(n=12, seed=1, noise=None, cam=None, kind="chessboard"):
+    """Images of a board on the gripper in front of the cell camera: cam, detect(bgr), A, images, the truth."""
     cam = cam or PinholeCamera.kinect_v1()
     T_wb = np.eye(4)
     T_wb[:3, :3] = matrix_from_rpy([0.0, 0.0, 0.5])
@@ -128,8 +133,17 @@ def board_views(n=12, seed=1, noise=None, cam=None):
     T_gb[:3, :3] = matrix_from_rpy([0.0, 0.0, 0.4])
     T_gb[:3, 3] = [0.01, 0.02, 0.03]
     s = SimScene(background="gray")
-    s.add_chessboard("board", np.eye(4), squares=(10, 7), square_size=0.03)
-    pattern, corners = s.chessboard("board")
+    if kind == "chessboard":
+        s.add_chessboard("board", np.eye(4), squares=(10, 7), square_size=0.03)
+        pattern, corners = s.chessboard("board")
+
+        def detect(bgr):
+            return detect_chessboard(bgr, cam, pattern, corners)
+    else:
+        s.add_charuco_board("board", np.eye(4), CHARUCO)
+
+        def detect(bgr):
+            return detect_charuco(bgr, cam, CHARUCO)
     rng = np.random.default_rng(seed)
     face = look_at([0.95, 0.0, 0.85], T_WORLD_CAMERA[:3, 3])
     A, images = [], []
@@ -141,7 +155,7 @@ def board_views(n=12, seed=1, noise=None, cam=None):
         bgr, _ = s.render(cam, T_WORLD_CAMERA, noise=noise, seed=seed * 100 + i)
         images.append(bgr)
         A.append(invert_transform(T_wb) @ T @ invert_transform(T_gb))
-    return cam, pattern, corners, np.array(A), images, invert_transform(T_wb) @ T_WORLD_CAMERA
+    return cam, detect, np.array(A), images, invert_transform(T_wb) @ T_WORLD_CAMERA
 
 
 def main(argv=None) -> int:
@@ -149,7 +163,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=30)
     ap.add_argument("--out", type=Path, default=None, help="write the markdown table here")
     ap.add_argument("--png", type=Path, default=Path(__file__).parent / "results" / "vision_detection.png")
+    ap.add_argument("--only", choices=("camera", "render", "detect", "calibration"), nargs="+", default=None,
+                    help="run these sections only (default: all)")
     args = ap.parse_args(argv)
+    sections = set(args.only or ("camera", "render", "detect", "calibration"))
     rows = []
 
     def row(what, ours, peer_name, peer, note=""):
@@ -163,6 +180,35 @@ def main(argv=None) -> int:
     numba.set_num_threads(1)
     rng = np.random.default_rng(0)
 
+    if "camera" in sections:
+        camera_section(args, row, rng)
+    scene, truth = cell_scene()
+    if "render" in sections:
+        render_section(args, row, scene, default_threads)
+    if "detect" in sections:
+        detect_section(args, row, scene, truth)
+    if "calibration" in sections:
+        calibration_section(args, row)
+
+    cpu = "unknown"
+    try:
+        cpu = [ln.split(":", 1)[1].strip() for ln in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines()
+               if ln.startswith("Model name")][0]
+    except Exception:  # noqa: BLE001 - the machine description is informative only
+        pass
+    header = [
+        "| what | robokit median (min), ms | peer | peer median (min), ms | peer / robokit (medians) | notes |",
+        "|---|---|---|---|---|---|",
+    ]
+    text = "\n".join(header + rows)
+    print(f"\nmachine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numba {numba.__version__}, OpenCV {cv2.__version__}")
+    if args.out is not None:
+        args.out.write_text(text + "\n")
+    return 0
+
+
+
+def camera_section(args, row, rng):
     # --- camera model
     base = PinholeCamera.kinect_v2_color()
     cam_d = PinholeCamera(base.fx, base.fy, base.cx, base.cy, base.width, base.height, (-0.12, 0.05, 0.001, -0.0008, -0.01))
@@ -184,8 +230,9 @@ def main(argv=None) -> int:
     t_ours = median_time(lambda: cam_k2.depth_to_points(depth), args.repeat)
     row("depth_to_points 512 x 424", t_ours, "-", None)
 
+
+def render_section(args, row, scene, default_threads):
     # --- rendering
-    scene, truth = cell_scene()
     mesh = mesh_of(scene)
     for label, cam in (("512 x 424 (Kinect v2 depth)", PinholeCamera.kinect_v2_depth()),
                        ("640 x 480 (Kinect v1)", PinholeCamera.kinect_v1()),
@@ -214,6 +261,8 @@ def main(argv=None) -> int:
                 f"{default_threads} threads: {t2 * 1e3:.2f} ({t2.min * 1e3:.2f}) ms; with noise: {tn * 1e3:.2f} "
                 f"({tn.min * 1e3:.2f}) ms; with shadows: {ts * 1e3:.1f} ({ts.min * 1e3:.1f}) ms")
 
+
+def detect_section(args, row, scene, truth):
     # --- detection
     def accuracy(dets):
         errs = [min(np.linalg.norm(d.position_world - t[1]) for t in truth.values()) for d in dets]
@@ -244,11 +293,39 @@ def main(argv=None) -> int:
             args.png.parent.mkdir(parents=True, exist_ok=True)
             draw_detections(bgr_s, dets_s, args.png, cam, T_wc)
 
+
+def charuco_picture(path: Path) -> None:
+    """A ChArUco board half hidden by a box, its detected corners drawn with their ids (a PNG)."""
+    cam = PinholeCamera.kinect_v1()
+    s = SimScene(background="gray")
+    T = look_at([0.95, 0.0, 0.85], T_WORLD_CAMERA[:3, 3])
+    T[:3, :3] = T[:3, :3] @ matrix_from_rpy([0.3, 0.15, 0.2])
+    s.add_charuco_board("board", T, CHARUCO)
+    T_box = np.eye(4)
+    T_box[:3, 3] = 0.6 * T_WORLD_CAMERA[:3, 3] + 0.4 * (T @ [-0.09, 0.0, 0.0, 1.0])[:3]
+    s.add_box("occluder", (0.06, 0.06, 0.06), T_box, "dark_gray")
+    bgr, _ = s.render(cam, T_WORLD_CAMERA, noise=NoiseModel(), seed=1)
+    obs = detect_charuco(bgr, cam, CHARUCO)
+    img = cv2.resize(bgr, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
+    if obs is not None:
+        cv2.aruco.drawDetectedCornersCharuco(img, (2 * obs.corners_px + 0.5).astype(np.float32).reshape(-1, 1, 2),
+                                            obs.corner_ids.reshape(-1, 1).astype(np.int32), (0, 0, 255))
+        dt, dr = pose_error(obs.T_camera_board, invert_transform(T_WORLD_CAMERA) @ T)
+    img = np.ascontiguousarray(img[200:760, 300:1180])
+    if obs is not None:
+        text = f"{len(obs.corner_ids)} of {CHARUCO.n_corners} corners; pose error {dt * 1e3:.2f} mm / {np.degrees(dr):.3f} deg"
+        cv2.putText(img, text, (20, 530), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), img)
+
+
+def calibration_section(args, row):
+    charuco_picture(args.png.with_name("vision_charuco.png"))
     # --- calibration
-    for noisy in (False, True):
-        cam, pattern, corners, A, images, truth_X = board_views(noise=NoiseModel(color_sigma=3.0) if noisy else None)
-        t_det = median_time(lambda: detect_chessboard(images[0], cam, pattern, corners), args.repeat)
-        obs = [detect_chessboard(im, cam, pattern, corners) for im in images]
+    for kind, noisy in (("chessboard", False), ("chessboard", True), ("charuco", False), ("charuco", True)):
+        cam, detect, A, images, truth_X = board_views(noise=NoiseModel(color_sigma=3.0) if noisy else None, kind=kind)
+        t_det = median_time(lambda: detect(images[0]), args.repeat)
+        obs = [detect(im) for im in images]
         keep = [i for i, o in enumerate(obs) if o is not None]
         A_k = A[keep]
         if noisy:
@@ -272,25 +349,9 @@ def main(argv=None) -> int:
         note = (f"{len(keep)} stations; robokit error {e_t * 1e3:.3f} mm / {np.degrees(e_r):.4f} deg, "
                 f"residual RMS {res.rms_translation * 1e3:.3f} mm; OpenCV Park {peer['park'][1] * 1e3:.3f} mm / "
                 f"{np.degrees(peer['park'][2]):.4f} deg, Tsai {peer['tsai'][1] * 1e3:.3f} mm / {np.degrees(peer['tsai'][2]):.4f} deg; "
-                f"detect_chessboard 640 x 480: {t_det * 1e3:.2f} ms per image")
-        row(f"calibrate_hand_eye eye-to-hand, {what}", t_ours, "cv2.calibrateHandEye (Park)", peer["park"][0], note)
-
-    cpu = "unknown"
-    try:
-        cpu = [ln.split(":", 1)[1].strip() for ln in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines()
-               if ln.startswith("Model name")][0]
-    except Exception:  # noqa: BLE001 - the machine description is informative only
-        pass
-    header = [
-        "| what | robokit median (min), ms | peer | peer median (min), ms | peer / robokit (medians) | notes |",
-        "|---|---|---|---|---|---|",
-    ]
-    text = "\n".join(header + rows)
-    print(f"\nmachine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numba {numba.__version__}, OpenCV {cv2.__version__}")
-    if args.out is not None:
-        args.out.write_text(text + "\n")
-    return 0
-
+                f"detect_{kind} 640 x 480: {t_det * 1e3:.2f} ms per image")
+        board = "chessboard 10 x 7" if kind == "chessboard" else "ChArUco 9 x 6"
+        row(f"calibrate_hand_eye eye-to-hand, {board}, {what}", t_ours, "cv2.calibrateHandEye (Park)", peer["park"][0], note)
 
 def _small_pose(rng):
     T = np.eye(4)

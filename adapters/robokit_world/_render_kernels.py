@@ -313,17 +313,25 @@ def render_rays_reference(rays, kinds, M, origins, half, board, colors, light_lo
 # Counter-based random numbers (SplitMix64: the finaliser of seed + (counter + 1) * golden ratio),
 # so that every pixel draws its own numbers independently of the thread that handles it: the same
 # seed gives the same image with any number of threads, and the numpy twin below reproduces the
-# kernel bit for bit. Depth noise is Gaussian (Box-Muller); colour noise is the Irwin-Hall sum of
-# four 16-bit uniforms taken from one 64-bit draw, scaled to unit variance (a near-Gaussian
-# bounded at +/-3.46 sigma, and four times cheaper).
+# kernel bit for bit. The noise is the sum of independent uniforms (Irwin-Hall), scaled to unit
+# variance, which needs no logarithm or cosine (Box-Muller cost four times as much): depth noise
+# sums twelve 5-bit uniforms of one 64-bit draw (the classic "twelve uniforms" near-Gaussian:
+# bounded at +/-6 sigma, excess kurtosis -0.1, on a grid of 0.03 sigma = 0.05 mm at 1 m), the
+# colour noise of each of the three channels four 5-bit uniforms of one more draw (bounded at
+# +/-3.4 sigma, on a grid of 0.05 sigma, far finer than the grey levels it is rounded to).
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 _TWO53 = 1.0 / 9007199254740992.0
-_LOW16 = np.uint64(0xFFFF)
-_SQRT3 = math.sqrt(3.0)
-#: 64-bit draws per pixel: dropout, depth noise (2), colour noise (3)
-_DRAWS = 6
+_LOW5 = np.uint64(31)
+_FIVE = np.uint64(5)
+#: n uniforms on {0, ..., 31} sum to mean 15.5 n and variance n (32^2 - 1) / 12
+_DEPTH_MEAN = 186.0
+_DEPTH_SCALE = 1.0 / math.sqrt(1023.0)
+_COLOR_MEAN = 62.0
+_COLOR_SCALE = 1.0 / math.sqrt(341.0)
+#: 64-bit draws per pixel: dropout, depth noise, colour noise
+_DRAWS = 3
 
 
 @jit
@@ -341,22 +349,14 @@ def _uniform(seed, counter):
 
 
 @jit
-def _normal(seed, counter):
-    """A standard normal number (Box-Muller of the uniforms at counter and counter + 1)."""
-    u1 = _uniform(seed, counter)
-    u2 = _uniform(seed, counter + np.uint64(1))
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
-
-
-@jit
 def _near_normal(seed, counter):
-    """Zero mean, unit variance: the sum of four 16-bit uniforms of one draw (Irwin-Hall, n = 4)."""
+    """Zero mean, unit variance: the sum of the twelve 5-bit uniforms of one draw (Irwin-Hall, n = 12)."""
     w = _draw(seed, counter)
     total = 0.0
-    for _ in range(4):
-        total += (float(w & _LOW16) + 0.5) / 65536.0
-        w = w >> np.uint64(16)
-    return (total - 2.0) * _SQRT3
+    for _ in range(12):
+        total += float(w & _LOW5)
+        w = w >> _FIVE
+    return (total - _DEPTH_MEAN) * _DEPTH_SCALE
 
 
 @jit
@@ -397,13 +397,19 @@ def apply_noise_kernel(depth, cosi, bgr, min_range, max_range, cos_grazing, edge
                 if _uniform(seed, k) < edge_dropout:
                     valid = False
             if valid:
-                depth_out[v, u] = np.float32(d + _normal(seed, k + np.uint64(1)) * depth_sigma_1m * d * d)
+                depth_out[v, u] = np.float32(d + _near_normal(seed, k + np.uint64(1)) * depth_sigma_1m * d * d)
             else:
                 depth_out[v, u] = np.float32(np.nan)
+            w = _draw(seed, k + np.uint64(2)) if color_sigma > 0.0 else np.uint64(0)
             for c in range(3):
                 val = bgr[v, u, c]
                 if color_sigma > 0.0:
-                    val += _near_normal(seed, k + np.uint64(3 + c)) * color_sigma
+                    # zero mean, unit variance: four 5-bit uniforms of the draw (Irwin-Hall, n = 4)
+                    total = 0.0
+                    for _ in range(4):
+                        total += float(w & _LOW5)
+                        w = w >> _FIVE
+                    val += (total - _COLOR_MEAN) * _COLOR_SCALE * color_sigma
                 val = math.floor(val + 0.5)
                 if val < 0.0:
                     val = 0.0
@@ -424,18 +430,24 @@ def _uniform_np(seed, counter):
     return ((_draw_np(seed, counter) >> np.uint64(11)).astype(np.float64) + 0.5) * _TWO53
 
 
-def _normal_np(seed, counter):
-    u1 = _uniform_np(seed, counter)
-    u2 = _uniform_np(seed, counter + np.uint64(1))
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
-
-
 def _near_normal_np(seed, counter):
     w = _draw_np(seed, counter)
     total = np.zeros(w.shape)
-    for i in range(4):
-        total += (((w >> np.uint64(16 * i)) & _LOW16).astype(np.float64) + 0.5) / 65536.0
-    return (total - 2.0) * _SQRT3
+    for i in range(12):
+        total += ((w >> np.uint64(5 * i)) & _LOW5).astype(np.float64)
+    return (total - _DEPTH_MEAN) * _DEPTH_SCALE
+
+
+def _near_normals_np(seed, counter):
+    """(..., 3) colour noise of unit variance, the numpy twin of the kernel's colour draws."""
+    w = _draw_np(seed, counter)
+    out = np.empty(w.shape + (3,))
+    for c in range(3):
+        total = np.zeros(w.shape)
+        for i in range(4):
+            total += ((w >> np.uint64(5 * (4 * c + i))) & _LOW5).astype(np.float64)
+        out[..., c] = (total - _COLOR_MEAN) * _COLOR_SCALE
+    return out
 
 
 def apply_noise_reference(depth, cosi, bgr, min_range, max_range, cos_grazing, edge_jump, edge_dropout,
@@ -455,11 +467,10 @@ def apply_noise_reference(depth, cosi, bgr, min_range, max_range, cos_grazing, e
         edge[1:, :] |= jy
         valid &= ~(edge & (_uniform_np(seed, k) < edge_dropout))
     z = np.where(valid, depth, 0.0)
-    noisy = (z + _normal_np(seed, k + np.uint64(1)) * depth_sigma_1m * z * z).astype(np.float32)
+    noisy = (z + _near_normal_np(seed, k + np.uint64(1)) * depth_sigma_1m * z * z).astype(np.float32)
     depth_out = np.where(valid, noisy, np.float32(np.nan))
     color = np.array(bgr, dtype=np.float64)
     if color_sigma > 0.0:
-        for c in range(3):
-            color[:, :, c] += _near_normal_np(seed, k + np.uint64(3 + c)) * color_sigma
+        color += _near_normals_np(seed, k + np.uint64(2)) * color_sigma
     bgr_out = np.clip(np.floor(color + 0.5), 0.0, 255.0).astype(np.uint8)
     return depth_out, bgr_out

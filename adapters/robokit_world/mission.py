@@ -574,6 +574,7 @@ class Mission:
 
     def phase_detection(self) -> str:
         detect_parts = need("robokit.vision", "detect_parts")
+        DetectionParams = need("robokit.vision", "DetectionParams")
         from .camera_sim import NoiseModel, draw_detections
 
         if self.T_world_camera_est is None:
@@ -582,7 +583,10 @@ class Mission:
         noise = NoiseModel() if self.cfg.noise.camera else None
         bgr, depth = self.world.camera_scene().render(camera, self.world.T_world_camera(), noise=noise,
                                                       seed=self.cfg.sub_seed("detection_image"))
-        dets = detect_parts(bgr, depth, camera, self.T_world_camera_est, colors=self.cfg.vision.colors)
+        # the cell knows its part catalogue: touching parts of the same height are split by it
+        catalogue = sorted({tuple(p.size) for p in self.cfg.parts}) or None
+        dets = detect_parts(bgr, depth, camera, self.T_world_camera_est, colors=self.cfg.vision.colors,
+                            params=DetectionParams(part_sizes=catalogue))
         self.detections = dets
         if self.out is not None:
             self.detection_image = self.out / "detection.png"
@@ -592,6 +596,10 @@ class Mission:
             name = f"det{i}_{d.color}"
             if d.depth_missing or d.touches_border or not np.all(np.isfinite(d.position_world)):
                 self.targets[name] = {"detection": d, "usable": False, "reason": "no reliable position (depth or border)"}
+                continue
+            if catalogue is not None and d.part_index < 0:
+                self.targets[name] = {"detection": d, "usable": False,
+                                      "reason": "matches no part of the catalogue (touching parts not told apart?)"}
                 continue
             usable += 1
             self.targets[name] = {"detection": d, "usable": True, "reason": ""}

@@ -1,6 +1,9 @@
-"""numba kernels of the camera model (the numpy twins live in :mod:`robokit.vision.camera`)."""
+"""numba kernels of the camera model and of part detection (the numpy twins live in :mod:`robokit.vision.camera`
+and :mod:`robokit.vision.detection`)."""
 
 from __future__ import annotations
+
+import numpy as np
 
 from robokit._jit import jit
 
@@ -123,3 +126,51 @@ def cut_fill_kernel(t, s, cuts, step, min_pts, side, lo1, lo2, hi1, hi2, count, 
         f_left = rect_fill_kernel(t, s, side, 1, step, lo1, lo2, hi1, hi2, count)
         f_right = rect_fill_kernel(t, s, side, 0, step, lo1, lo2, hi1, hi2, count)
         out[j] = min(f_left, f_right)
+
+
+@jit
+def face_centre_kernel(rows, cols, v, zw, band, z_face, tol, brightness, fx, fy, cx, cy, R, eye):
+    """Area centroid (world x, y; m) of a part's top face on the plane ``z = z_face``, for a camera
+    without distortion. Twin of ``detection._face_centre_numpy``.
+
+    The face's pixels: those of ``rows, cols`` (N,) at least ``brightness`` times as bright
+    (``v``, uint8) as the lower median of the ``band`` pixels and not more than ``tol`` off the
+    plane (``zw``; NaN without depth passes). Each pixel's ray
+    ``d = R ((u - cx) / fx, (v - cy) / fy, 1)`` meets the plane at ``eye + s d``,
+    ``s = (z_face - eye_z) / d_z``, and weighs ``s^2 / |d_z|`` (its patch's area). NaN if no
+    pixel is a face pixel.
+    """
+    hist = np.zeros(256, np.int64)  # of the band's brightness: its lower median
+    n_band = 0
+    for i in range(rows.shape[0]):
+        if band[i]:
+            hist[v[i]] += 1
+            n_band += 1
+    half = (n_band + 1) // 2
+    acc = 0
+    med = 0
+    for b in range(256):
+        acc += hist[b]
+        if acc >= half:
+            med = b
+            break
+    v_min = brightness * med
+    sw = 0.0
+    sx = 0.0
+    sy = 0.0
+    for i in range(rows.shape[0]):
+        if v[i] < v_min or abs(zw[i] - z_face) > tol:  # False for NaN
+            continue
+        x = (cols[i] - cx) / fx
+        y = (rows[i] - cy) / fy
+        dx = R[0, 0] * x + R[0, 1] * y + R[0, 2]
+        dy = R[1, 0] * x + R[1, 1] * y + R[1, 2]
+        dz = R[2, 0] * x + R[2, 1] * y + R[2, 2]
+        s = (z_face - eye[2]) / dz
+        w = s * s / abs(dz)
+        sw += w
+        sx += w * s * dx
+        sy += w * s * dy
+    if sw == 0.0:
+        return np.nan, np.nan
+    return eye[0] + sx / sw, eye[1] + sy / sw

@@ -1,4 +1,4 @@
-"""Hand-eye calibration: where the camera is, from images of a chessboard and the robot's poses.
+"""Hand-eye calibration: where the camera is, from images of a chessboard (or ChArUco board) and the robot's poses.
 
 Idea
     The robot knows where its gripper is (``T_base_gripper`` from forward kinematics) and the
@@ -27,6 +27,16 @@ Steps and the functions that do them
        one side and an odd number along the other);
     2. board pose in the camera frame: :func:`detect_chessboard` (``cv2.solvePnP`` then
        Levenberg-Marquardt refinement) -> :class:`BoardObservation`;
+       or, with a ChArUco board (:class:`CharucoBoard`: a chessboard whose white squares hold
+       ArUco markers, Garrido-Jurado et al. 2014), :func:`detect_charuco`: the markers are found
+       and identified (``cv2.aruco.CharucoDetector``), the chessboard corners between them
+       interpolated and refined to sub-pixel, each with its own id; so a board that is partly
+       hidden or partly out of the image still gives its visible corners, and no corner order
+       is ambiguous. The same solvePnP then gives the pose. The markers' edges near each corner
+       pull OpenCV's sub-pixel refinement by up to a third of a pixel; :func:`_refine_charuco`
+       paints the markers over in white with that first pose, refines the corners again as on a
+       plain chessboard and solves the pose once more (0.04 px mean corner error on rendered
+       images, as for a chessboard);
     3. hand-eye transform: :func:`calibrate_hand_eye` -> :class:`HandEyeResult` with per-station
        residuals.
 
@@ -48,6 +58,9 @@ References
     group", IEEE Trans. Robotics and Automation 10(5), 1994.
     M. Shah, "Solving the robot-world/hand-eye calibration problem using the Kronecker
     product", J. Mechanisms and Robotics 5(3), 2013.
+    S. Garrido-Jurado, R. Munoz-Salinas, F. J. Madrid-Cuevas, M. J. Marin-Jimenez, "Automatic
+    generation and detection of highly reliable fiducial markers under occlusion", Pattern
+    Recognition 47(6), 2014 (ArUco; ChArUco boards in OpenCV's ``aruco`` module).
     OpenCV documentation, ``calibrateHandEye``, ``calibrateRobotWorldHandEye``, ``solvePnP``.
 """
 
@@ -65,7 +78,8 @@ from robokit.errors import InputError, LimitError, ShapeError, UnknownNameError
 from robokit.spatial import invert_transform
 from robokit.vision.camera import PinholeCamera
 
-__all__ = ["BoardObservation", "detect_chessboard", "HandEyeResult", "calibrate_hand_eye", "HAND_EYE_METHODS"]
+__all__ = ["BoardObservation", "detect_chessboard", "CharucoBoard", "detect_charuco", "ARUCO_DICTIONARIES",
+           "HandEyeResult", "calibrate_hand_eye", "HAND_EYE_METHODS"]
 
 #: Solvers: the AX = XB methods of ``cv2.calibrateHandEye`` and the AX = ZB methods of
 #: ``cv2.calibrateRobotWorldHandEye``.
@@ -98,11 +112,15 @@ class BoardObservation:
         Pose of the board's pattern frame in the camera's optical frame.
     reprojection_rms : float, px
         RMS distance between the detected corners and the corners projected with the pose.
+    corner_ids : ndarray, shape (K,), int, optional
+        Which of the board's corners were seen (ChArUco boards; rows of
+        :meth:`CharucoBoard.corners_board`); None for a chessboard (all its corners, in order).
     """
 
     corners_px: np.ndarray
     T_camera_board: np.ndarray
     reprojection_rms: float
+    corner_ids: np.ndarray | None = None
 
 
 def _pose_from_rvec(rvec, tvec) -> np.ndarray:
@@ -118,6 +136,21 @@ def _outer_corners(obj: np.ndarray, nxi: int, nyi: int) -> np.ndarray:
     dx = g[0, 1] - g[0, 0]
     dy = g[1, 0] - g[0, 0]
     return np.array([g[0, 0] - dx - dy, g[0, -1] + dx - dy, g[-1, 0] - dx + dy, g[-1, -1] + dx + dy])
+
+
+def _gray(image, camera: PinholeCamera) -> np.ndarray:
+    """The image as uint8 grey of the camera's size (BGR converted)."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise InputError("image: expected a uint8 numpy array (H, W) or (H, W, 3)")
+    if image.ndim == 3 and image.shape[2] == 3:
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    elif image.ndim == 2:
+        gray = image
+    else:
+        raise ShapeError(f"image: expected shape (H, W) or (H, W, 3), got {image.shape}")
+    if gray.shape != camera.shape:
+        raise ShapeError(f"image: expected the camera's image size {camera.shape}, got {gray.shape}")
+    return np.ascontiguousarray(gray)
 
 
 def detect_chessboard(image, camera: PinholeCamera, pattern_size: tuple[int, int], corners_board,
@@ -163,16 +196,7 @@ def detect_chessboard(image, camera: PinholeCamera, pattern_size: tuple[int, int
     """
     if not isinstance(camera, PinholeCamera):
         raise InputError(f"camera: expected a PinholeCamera, got {type(camera).__name__}")
-    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
-        raise InputError("image: expected a uint8 numpy array (H, W) or (H, W, 3)")
-    if image.ndim == 3 and image.shape[2] == 3:
-        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    elif image.ndim == 2:
-        gray = image
-    else:
-        raise ShapeError(f"image: expected shape (H, W) or (H, W, 3), got {image.shape}")
-    if gray.shape != camera.shape:
-        raise ShapeError(f"image: expected the camera's image size {camera.shape}, got {gray.shape}")
+    gray = _gray(image, camera)
     if (not isinstance(pattern_size, (tuple, list)) or len(pattern_size) != 2
             or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in pattern_size)):
         raise InputError(f"pattern_size: expected two ints (inner corners per row, per column), got {pattern_size!r}")
@@ -229,6 +253,195 @@ def detect_chessboard(image, camera: PinholeCamera, pattern_size: tuple[int, int
         if best is None or rms < best.reprojection_rms:
             best = BoardObservation(pts, T, rms)
     return best
+
+
+#: ArUco dictionaries a :class:`CharucoBoard` can use, by OpenCV's name.
+ARUCO_DICTIONARIES = {name: getattr(cv2.aruco, name) for name in (
+    "DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_5X5_50", "DICT_5X5_100", "DICT_5X5_250",
+    "DICT_6X6_50", "DICT_6X6_250", "DICT_7X7_50", "DICT_APRILTAG_36h11")}
+
+
+@dataclass(frozen=True)
+class CharucoBoard:
+    """A ChArUco board: ``squares`` (nx, ny) chessboard squares of side ``square_size`` m whose
+    white squares hold ArUco markers of side ``marker_size`` m from ``dictionary``.
+
+    The board's *pattern frame* is the chessboard's (see ``robokit_world.camera_sim.chessboard_corners``):
+    origin at the centre of the printed face, x along the ``nx`` squares, y along the ``ny``
+    squares, z out of the face. OpenCV's board frame has its origin at the top-left corner of
+    the board image and y down the image (z into the face); :attr:`T_pattern_opencv` maps one
+    to the other. Square (0, 0), at the top-left of :meth:`image`, is black.
+
+    Examples
+    --------
+    >>> board = CharucoBoard((5, 4), 0.04, 0.03)
+    >>> board.n_corners, board.corners_board()[0]
+    (12, array([-0.06,  0.04,  0.  ]))
+    """
+
+    squares: tuple[int, int] = (7, 5)
+    square_size: float = 0.04
+    marker_size: float = 0.03
+    dictionary: str = "DICT_4X4_50"
+
+    def __post_init__(self) -> None:
+        sq = self.squares
+        if (not isinstance(sq, (tuple, list)) or len(sq) != 2
+                or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) for n in sq)):
+            raise InputError(f"squares: expected two ints (squares along x, along y), got {sq!r}")
+        object.__setattr__(self, "squares", (int(sq[0]), int(sq[1])))
+        if min(self.squares) < 3:
+            raise LimitError(f"squares: expected at least 3 x 3 squares, got {self.squares}")
+        for name in ("square_size", "marker_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise InputError(f"{name}: expected a length in m (a number), got {value!r}")
+        if not (np.isfinite(self.square_size) and self.square_size > 0):
+            raise LimitError(f"square_size: expected a positive length in m, got {self.square_size!r}")
+        if not (np.isfinite(self.marker_size) and 0 < self.marker_size < self.square_size):
+            raise LimitError(f"marker_size: expected a length in (0, square_size = {self.square_size}) m, "
+                             f"got {self.marker_size!r}")
+        if self.dictionary not in ARUCO_DICTIONARIES:
+            raise UnknownNameError(f"dictionary: unknown ArUco dictionary {self.dictionary!r}; "
+                                   f"known: {sorted(ARUCO_DICTIONARIES)}")
+        n_markers = (self.squares[0] * self.squares[1]) // 2
+        size = self._dictionary().bytesList.shape[0]
+        if n_markers > size:
+            raise LimitError(f"squares: a {self.squares} board needs {n_markers} markers, "
+                             f"{self.dictionary} has {size}")
+
+    def _dictionary(self):
+        return cv2.aruco.getPredefinedDictionary(ARUCO_DICTIONARIES[self.dictionary])
+
+    def opencv_board(self):
+        """The ``cv2.aruco.CharucoBoard`` (a new object each call: OpenCV's boards are mutable)."""
+        return cv2.aruco.CharucoBoard(self.squares, float(self.square_size), float(self.marker_size),
+                                      self._dictionary())
+
+    @property
+    def n_corners(self) -> int:
+        """Number of inner chessboard corners, ``(nx - 1) (ny - 1)``."""
+        return (self.squares[0] - 1) * (self.squares[1] - 1)
+
+    @property
+    def T_pattern_opencv(self) -> np.ndarray:
+        """Pose (4, 4) of OpenCV's board frame in the pattern frame."""
+        T = np.diag([1.0, -1.0, -1.0, 1.0])
+        T[:3, 3] = [-self.squares[0] * self.square_size / 2.0, self.squares[1] * self.square_size / 2.0, 0.0]
+        return T
+
+    def corners_board(self) -> np.ndarray:
+        """The inner corners in the pattern frame, shape (K, 3), m; row ``i`` is corner id ``i``."""
+        cv = np.asarray(self.opencv_board().getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+        T = self.T_pattern_opencv
+        return cv @ T[:3, :3].T + T[:3, 3]
+
+    def image(self, px_per_square: int = 64) -> np.ndarray:
+        """The printed pattern, uint8 (ny * px_per_square, nx * px_per_square), 255 = white; its
+        row 0 is the board's +y edge, column 0 its -x edge (the pattern frame seen from the front)."""
+        if isinstance(px_per_square, bool) or not isinstance(px_per_square, (int, np.integer)) or px_per_square < 8:
+            raise LimitError(f"px_per_square: expected an int >= 8, got {px_per_square!r}")
+        nx, ny = self.squares
+        return self.opencv_board().generateImage((nx * int(px_per_square), ny * int(px_per_square)), marginSize=0,
+                                                 borderBits=1)
+
+
+def detect_charuco(image, camera: PinholeCamera, board: CharucoBoard, *, min_corners: int = 6) -> BoardObservation | None:
+    """Find a ChArUco board's corners (each with its id) and the board's pose in the camera frame.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W, 3) BGR or (H, W) grey, uint8
+    camera : PinholeCamera
+        Intrinsics (and distortion) of the image.
+    board : CharucoBoard
+    min_corners : int
+        Fewer corners seen (or all on one line) give no pose: None (at least 4).
+
+    Returns
+    -------
+    BoardObservation or None
+        With ``corner_ids``; ``T_camera_board`` is the pose of the board's pattern frame (z out
+        of the printed face). None when the board is not found or too little of it is seen.
+
+    Examples
+    --------
+    >>> board = CharucoBoard((5, 4), 0.04, 0.03)
+    >>> cam = PinholeCamera(600.0, 600.0, 319.5, 239.5, 640, 480)
+    >>> img = np.full((480, 640), 255, np.uint8)  # the board facing the camera, 1 m away, 24 px squares
+    >>> img[192:288, 260:380] = cv2.resize(board.image(48), (120, 96), interpolation=cv2.INTER_AREA)
+    >>> obs = detect_charuco(img, cam, board)
+    >>> len(obs.corner_ids), obs.T_camera_board[:3, 3].round(2) + 0.0
+    (12, array([0., 0., 1.]))
+    """
+    if not isinstance(camera, PinholeCamera):
+        raise InputError(f"camera: expected a PinholeCamera, got {type(camera).__name__}")
+    if not isinstance(board, CharucoBoard):
+        raise InputError(f"board: expected a CharucoBoard, got {type(board).__name__}")
+    if isinstance(min_corners, bool) or not isinstance(min_corners, (int, np.integer)) or min_corners < 4:
+        raise LimitError(f"min_corners: expected an int >= 4, got {min_corners!r}")
+    gray = _gray(image, camera)
+    K, dist = camera.K, camera.dist_coeffs
+    cv_board = board.opencv_board()
+    params = cv2.aruco.CharucoParameters()
+    params.cameraMatrix = K
+    params.distCoeffs = np.asarray(dist, dtype=np.float64).reshape(-1, 1)
+    detector = cv2.aruco.CharucoDetector(cv_board, params)
+    corners, ids, _, _ = detector.detectBoard(gray)
+    if ids is None or len(ids) < min_corners:
+        return None
+    ids = ids.ravel().astype(np.int64)
+    pts = np.ascontiguousarray(corners.reshape(-1, 2), dtype=np.float64)
+    if cv_board.checkCharucoCornersCollinear(ids.reshape(-1, 1).astype(np.int32)):
+        return None
+    obj = np.ascontiguousarray(board.corners_board()[ids])
+    ok, rvec, tvec = cv2.solvePnP(obj, pts, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        return None
+    rvec, tvec = cv2.solvePnPRefineLM(obj, pts, K, dist, rvec, tvec)
+    pts = _refine_charuco(gray, pts, obj, board, K, dist, rvec, tvec)
+    rvec, tvec = cv2.solvePnPRefineLM(obj, pts, K, dist, rvec, tvec)
+    proj, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    rms = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - pts) ** 2, axis=1))))
+    return BoardObservation(pts, _pose_from_rvec(rvec, tvec), rms, ids)
+
+
+def _refine_charuco(gray, pts, obj, board: CharucoBoard, K, dist, rvec, tvec) -> np.ndarray:
+    """Corners (K, 2) refined again with the board's markers painted over in the white of their squares.
+
+    Each marker's square is projected with the first pose (``rvec``, ``tvec``), filled and grown
+    by a pixel, and set to the median grey of the margins between the markers and their squares'
+    edges; ``cv2.cornerSubPix`` then refines the corners in a window of a quarter square, as on
+    a chessboard. Without a white level to paint with (no margin in the image) the corners are
+    returned as they are.
+    """
+    H, W = gray.shape
+    T = board.T_pattern_opencv
+    quads = np.asarray(board.opencv_board().getObjPoints(), dtype=np.float64).reshape(-1, 4, 3) @ T[:3, :3].T + T[:3, 3]
+    centre = quads.mean(axis=1)
+    # the white margins: halfway between each side of a marker and its square's edge
+    reach = (board.marker_size + board.square_size) / 4.0
+    sides = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]) * reach
+    margin, _ = cv2.projectPoints((centre[:, None, :] + sides[None]).reshape(-1, 3), rvec, tvec, K, dist)
+    margin = np.round(margin.reshape(-1, 2)).astype(np.int64)
+    inside = (margin[:, 0] >= 0) & (margin[:, 0] < W) & (margin[:, 1] >= 0) & (margin[:, 1] < H)
+    if not inside.any():
+        return pts
+    white = int(np.median(gray[margin[inside, 1], margin[inside, 0]]))
+    marker_px, _ = cv2.projectPoints(quads.reshape(-1, 3), rvec, tvec, K, dist)
+    mask = np.zeros(gray.shape, np.uint8)
+    for quad in marker_px.reshape(-1, 4, 2):
+        if np.all(np.isfinite(quad)) and np.all(np.abs(quad) < 1e5):
+            cv2.fillConvexPoly(mask, np.round(quad * 16.0).astype(np.int32), 255, lineType=cv2.LINE_8, shift=4)
+    erased = gray.copy()
+    erased[cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0] = white
+    # a quarter of the median square side in the image
+    ends, _ = cv2.projectPoints(np.concatenate([obj, obj + [board.square_size, 0.0, 0.0]]), rvec, tvec, K, dist)
+    ends = ends.reshape(2, -1, 2)
+    half = int(np.clip(0.25 * np.median(np.linalg.norm(ends[1] - ends[0], axis=1)), 2, 8))
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+    refined = cv2.cornerSubPix(erased, pts.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1), criteria)
+    return refined.reshape(-1, 2).astype(np.float64)
 
 
 @dataclass(frozen=True)

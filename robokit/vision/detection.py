@@ -27,15 +27,30 @@ Steps and the functions that do them
        flagged ``merged``. Several faces: every pixel goes to the nearest face not below it,
        :func:`_assign`, and the pieces are flagged ``merged``. A face longer than ``max_size``
        is flagged ``merged`` too: parts that touch along a whole side at the same height give
-       one clean rectangle, and only its size can tell;
+       one clean rectangle, and only its size can tell (step 6 splits it with a catalogue);
     5. per part, :func:`_measure`: pixel centroid, area, oriented box in the image, depth of
        the part pixels (missing depth ignored; too little depth -> ``depth_missing``, no
        invented position), 3D points in the camera and world frames, the top face (the points
        within three robust standard deviations of their median height, at most
-       ``top_tolerance``), the area centroid of their convex hull in world x-y -> position,
-       their minimum-area rectangle -> yaw angle, length and width; the height above the
-       surrounding surface (a ring of pixels around the part);
-    6. the result: a list of :class:`Detection`.
+       ``top_tolerance``) -> its height; the area centroid of the face's pixels where their rays
+       meet its plane, :func:`_face_centre` (numba kernel
+       :func:`robokit.vision._kernels.face_centre_kernel`) -> position (unbiased, and off by less
+       than half a pixel footprint; the hull of the face's points falls short of its edges by up
+       to one);
+       the minimum-area rectangle of the face's points -> yaw angle, length and width; the
+       height above the surrounding surface (a ring of pixels around the part);
+    6. with a part catalogue (``DetectionParams.part_sizes``, the top faces and heights of the
+       parts that can appear), :func:`match_catalogue` names the entry each measured part is; a
+       region that is ``k`` parts of one entry in a row (two equal cubes touching along a whole
+       side: one clean rectangle, which nothing in the image separates) is cut into ``k`` equal
+       parts across the row, :func:`_split_row`, each measured again and flagged ``merged``
+       (:func:`_apply_catalogue`; a region the image cues of step 4 cut into pieces that are no
+       catalogue part is tried whole as such a row, :func:`_name_parts`); a region that matches
+       no entry is flagged ``merged``, and so is a row whose cuts the image does not fix: a
+       face the image cues found not to be one convex rectangle, a face that is about as well
+       another row of catalogue parts (:func:`_other_row`: a 5 cm cube and a 10 x 5 cm block end
+       to end are also three cubes), or a row whose slices are not all catalogue parts;
+    7. the result: a list of :class:`Detection`.
 
     :func:`detect_thesis` is the method of the thesis (Han 2021, ch. 6), kept for comparison: a
     3 x 3 median blur on each channel, the black table as every pixel with all channels below 10,
@@ -67,7 +82,8 @@ References
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from itertools import combinations_with_replacement
 
 import cv2
 import numpy as np
@@ -84,6 +100,7 @@ __all__ = [
     "DetectionParams",
     "Detection",
     "detect_parts",
+    "match_catalogue",
     "color_mask",
     "ThesisPart",
     "ThesisDetection",
@@ -142,7 +159,8 @@ class DetectionParams:
         A part whose top face is longer than this is flagged ``merged``: parts that touch along a
         whole side at the same height (or three in a row) form one rectangle that no image cue can
         split. The default, 12 cm, is well above the cell's parts (blocks of a few cm); set it just
-        above the longest part expected to flag two in a row as well; ``None``: no limit.
+        above the longest part expected to flag two in a row as well; ``None``: no limit. Not
+        used with a part catalogue (``part_sizes``), which says more.
     plateau_gap : float, m
         Top faces of touching parts that differ in height by more than this are separate parts.
     min_face_width : float, m
@@ -150,7 +168,10 @@ class DetectionParams:
         are the side faces of a taller part).
     face_brightness : float
         Top-face pixels are at least this fraction of the face's median brightness (HSV value):
-        the dark groove between two parts a few mm apart, seen obliquely, separates their faces.
+        the dark groove between two parts a few mm apart, seen obliquely, separates their faces,
+        and the pixels whose area centroid is the part's position are its top face's, not those
+        of its side faces (shaded darker: at most 0.66 of the top's brightness under the
+        simulated camera's light).
     fill_min : float
         A top face whose area is below this fraction of its convex hull's is not one convex part:
         it is cut straight across into two box-like pieces where that is clean, else flagged
@@ -160,6 +181,28 @@ class DetectionParams:
         noisy pixels can look as non-convex as two touching ones; two touching parts are long).
     colors : mapping name -> ColorRange, optional
         Replaces :data:`NAMED_COLORS`.
+    part_sizes : array_like, shape (N, 3), m, optional
+        The part catalogue: ``(x, y, z)`` extents of each kind of part that can appear, standing
+        on its ``x``-``y`` face (top face ``x`` by ``y``, height ``z``). With it, a region whose top
+        face and height match ``k`` (2 to ``max_parts``) parts of one entry in a row is split into
+        ``k`` equal parts along that row (each flagged ``merged``), a region that matches no entry
+        (or that other rows of catalogue parts fill about as well, or whose face is not one convex
+        rectangle) is flagged ``merged``, and each detection says which entry it is
+        (``Detection.part_index``). With entries that are rows of each other (a 10 x 5 cm block
+        and a 5 cm cube) a 10 x 5 cm face is ambiguous (see :func:`match_catalogue`): flagged,
+        neither named the block nor split into two cubes.
+        Parts of the same height touching along a whole side form one clean rectangle that no
+        image cue separates; only the catalogue tells two 5 cm cubes from one 10 x 5 cm block.
+        ``None``: no catalogue (such pairs are reported as one part unless longer than ``max_size``).
+    size_tolerance : float, m
+        A measured length, width or height matches a catalogue value within this, or within
+        ``size_tolerance_px`` pixel footprints (depth / focal length) if that is more (the
+        measurement is good to about 3 mm without noise and 7 mm with the noise model, obliquely
+        at 1 m; farther away a part covers fewer pixels: about 9 mm for a 4 cm part at 2.2 m).
+    size_tolerance_px : float
+        The tolerance in pixel footprints at the part's depth.
+    max_parts : int
+        The most parts of one entry in a row that a region is split into.
     """
 
     min_area_px: int = 20
@@ -176,9 +219,29 @@ class DetectionParams:
     fill_min: float = 0.9
     shape_check_length: float = 0.075
     colors: Mapping[str, ColorRange] | None = None
+    part_sizes: tuple[tuple[float, float, float], ...] | None = None
+    size_tolerance: float = 0.008
+    size_tolerance_px: float = 2.0
+    max_parts: int = 4
 
     def __post_init__(self) -> None:
-        for name in ("min_area_px", "open_kernel", "border_margin"):
+        for name in ("solidity_min", "split_core", "top_tolerance", "min_depth_fraction", "max_size", "plateau_gap",
+                     "min_face_width", "face_brightness", "fill_min", "shape_check_length", "size_tolerance",
+                     "size_tolerance_px"):
+            value = getattr(self, name)
+            if not (value is None and name == "max_size") and (
+                    isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))):
+                raise InputError(f"{name}: expected a number, got {value!r}")
+        if self.part_sizes is not None:
+            sizes = check_array("part_sizes", self.part_sizes, (None, 3))
+            if sizes.shape[0] == 0 or np.any(sizes <= 0):
+                raise LimitError(f"part_sizes: expected one or more rows of positive (x, y, z) extents in m, got {sizes.tolist()}")
+            object.__setattr__(self, "part_sizes", tuple(tuple(float(v) for v in row) for row in sizes))
+        if not (np.isfinite(self.size_tolerance) and self.size_tolerance > 0):
+            raise LimitError(f"size_tolerance: expected a positive length in m, got {self.size_tolerance!r}")
+        if not (np.isfinite(self.size_tolerance_px) and self.size_tolerance_px >= 0):
+            raise LimitError(f"size_tolerance_px: expected a non-negative number of pixels, got {self.size_tolerance_px!r}")
+        for name in ("min_area_px", "open_kernel", "border_margin", "max_parts"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise InputError(f"{name}: expected an int (px), got {value!r}")
@@ -188,6 +251,8 @@ class DetectionParams:
             raise LimitError(f"open_kernel: expected >= 0, got {self.open_kernel!r}")
         if self.border_margin < 0:
             raise LimitError(f"border_margin: expected >= 0, got {self.border_margin!r}")
+        if self.max_parts < 2:
+            raise LimitError(f"max_parts: expected >= 2, got {self.max_parts!r}")
         if self.max_size is not None and not (np.isfinite(self.max_size) and self.max_size > 0):
             raise LimitError(f"max_size: expected a positive length in m or None, got {self.max_size!r}")
         for name in ("plateau_gap", "min_face_width", "shape_check_length"):
@@ -232,6 +297,11 @@ class Detection:
         (not one convex face, or longer than ``max_size``): never use it as one part unchecked.
     n_depth_px : int
         Pixels with a depth reading that were used.
+    part_index : int
+        The row of ``DetectionParams.part_sizes`` whose top face and height it matches; -1
+        without a catalogue, when none matches or the region is a row of parts whose cuts the
+        image does not fix (then ``merged`` is set), or when it was not measurable
+        (``depth_missing``, ``touches_border``).
     """
 
     color: str
@@ -246,6 +316,7 @@ class Detection:
     touches_border: bool
     merged: bool
     n_depth_px: int
+    part_index: int = -1
 
 
 # ---------------------------------------------------------------------- input checks
@@ -565,6 +636,220 @@ def _assign(piece: np.ndarray, faces: list[np.ndarray], face_z: list[float], zw_
     return [piece & (label == k) for k in range(len(faces))]
 
 
+# ---------------------------------------------------------------------- the part catalogue
+def match_catalogue(size, part_sizes, tolerance: float, max_parts: int) -> tuple[int, int, bool]:
+    """Which catalogue entry, and how many of it in a row, a measured top face and height are.
+
+    ``k`` parts of top face ``a`` x ``b`` in a row along their ``a`` side cover ``k a`` x ``b``
+    (or ``a`` x ``k b`` along their ``b`` side); a measured face of length ``L`` and width ``W``
+    (``L >= W``) and height ``h`` matches when ``L``, ``W`` and ``h`` (unless NaN) are all
+    within ``tolerance`` of such a face's sides and the entry's height. A face that fits rows of
+    different lengths is ambiguous and matches nothing: a catalogue that holds a 10 x 5 cm block
+    and a 5 cm cube cannot tell the block from two cubes touching along a side, so either is
+    reported as no match (the region is flagged, not named). Among several matches with the same
+    ``k`` the one with the smallest sum of the three differences wins.
+
+    Parameters
+    ----------
+    size : array_like, shape (3,), m
+        Measured length, width (top face) and height, as ``Detection.size``.
+    part_sizes : sequence of (x, y, z), m
+        The catalogue (``DetectionParams.part_sizes``).
+    tolerance : float, m
+    max_parts : int
+        Rows of up to this many parts are tried.
+
+    Returns
+    -------
+    k : int
+        Number of parts (0: no match, or an ambiguous one).
+    index : int
+        The matching entry (-1: none).
+    along_length : bool
+        The ``k`` parts lie along the face's long side (else along its short side); True for one part.
+
+    Examples
+    --------
+    >>> match_catalogue((0.101, 0.05, 0.049), [(0.05, 0.05, 0.05), (0.04, 0.04, 0.08)], 0.008, 4)
+    (2, 0, True)
+    >>> match_catalogue((0.05, 0.05, 0.08), [(0.05, 0.05, 0.05)], 0.008, 4)
+    (0, -1, True)
+    >>> match_catalogue((0.10, 0.05, 0.05), [(0.05, 0.05, 0.05), (0.10, 0.05, 0.05)], 0.008, 4)  # ambiguous
+    (0, -1, True)
+    """
+    L, W, h = (float(v) for v in check_array("size", size, (3,), finite=False))
+    if not (np.isfinite(L) and np.isfinite(W)):
+        raise LimitError(f"size: expected a finite length and width (the height may be NaN), got {size!r}")
+    part_sizes = check_array("part_sizes", part_sizes, (None, 3)).tolist()
+    if (isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.integer, np.floating))
+            or not (np.isfinite(tolerance) and tolerance > 0)):
+        raise LimitError(f"tolerance: expected a positive length in m, got {tolerance!r}")
+    if isinstance(max_parts, bool) or not isinstance(max_parts, (int, np.integer)) or max_parts < 1:
+        raise LimitError(f"max_parts: expected an int >= 1, got {max_parts!r}")
+    found = None
+    for k in range(1, max_parts + 1):
+        best, best_err = None, np.inf
+        for index, (sx, sy, sz) in enumerate(part_sizes):
+            dh = abs(h - sz) if np.isfinite(h) else 0.0
+            if dh > tolerance:
+                continue
+            for along, across in ((sx, sy), (sy, sx)):
+                row = k * along
+                dl, dw = abs(L - max(row, across)), abs(W - min(row, across))
+                if max(dl, dw) <= tolerance and dl + dw + dh < best_err:
+                    best, best_err = (k, index, k == 1 or bool(row >= across)), dl + dw + dh
+        if best is not None:
+            if found is not None:  # rows of two different lengths fit: ambiguous
+                return 0, -1, True
+            found = best
+    return found if found is not None else (0, -1, True)
+
+
+def _split_row(piece: np.ndarray, det: Detection, k: int, along_length: bool, world_crop, camera: PinholeCamera,
+               T_world_camera: np.ndarray, tol: float) -> list[np.ndarray]:
+    """Cut a region into ``k`` equal parts in a row along the long (or short) side of its top face.
+
+    Each pixel goes to the slice (across the row, centred on the top face's centre) that holds
+    its point's x-y: for points on the top face (within ``tol`` of its height) and pixels without
+    depth, where the pixel's ray meets the top face's plane (free of the depth noise, which moves
+    a point along its ray); for the points of the side faces, their own x-y (they lie over the
+    face's outline).
+    """
+    zw_crop, xy_crop, r0, c0 = world_crop[:4]
+    rr, cc = np.nonzero(piece)
+    R, eye = T_world_camera[:3, :3], T_world_camera[:3, 3]
+    rays = camera.normalized_rays((cc + c0).astype(np.float64), (rr + r0).astype(np.float64)) @ R.T
+    z_face = det.position_world[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (z_face - eye[2]) / rays[:, 2]
+    plane = 1000.0 * (eye[:2] + s[:, None] * rays[:, :2])  # mm
+    zw = zw_crop[rr, cc]
+    xy = xy_crop[rr, cc]
+    use_plane = ~(np.abs(zw - z_face) > tol) & (s > 0)  # NaN depth -> the plane too
+    xy = np.where(use_plane[:, None], plane, xy)
+    ang = det.angle if along_length else det.angle + np.pi / 2
+    axis = np.array([np.cos(ang), np.sin(ang)])
+    length = 1000.0 * (det.size[0] if along_length else det.size[1])
+    t = (xy - 1000.0 * det.position_world[:2]) @ axis
+    slot = np.floor((t / length + 0.5) * k)
+    slot = np.clip(np.nan_to_num(slot, nan=0.0), 0, k - 1).astype(np.int64)
+    out = []
+    for j in range(k):
+        m = np.zeros_like(piece)
+        m[rr[slot == j], cc[slot == j]] = True
+        out.append(m)
+    return out
+
+
+def _other_row(size, part_sizes, tolerance: float, max_parts: int, k: int, index: int) -> bool:
+    """Whether a face that :func:`match_catalogue` reads as ``k >= 2`` parts of entry ``index`` in a
+    row is about as well (within half the tolerance) a row of another number of catalogue parts,
+    or of parts of clearly unequal lengths (a 5 cm cube and a 10 x 5 cm block end to end are also
+    three cubes): then the image does not say where the cuts are.
+
+    A row's misfit is the difference of its length from the face's, plus the largest difference
+    of a part's width from the face's width and of a part's height from the measured height.
+    """
+    L, W, h = (float(v) for v in size)
+    best_same, best_other = np.inf, np.inf
+    for row_len, across in ((L, W), (W, L)):
+        # (length along the row, width and height misfits, entry) of every part that fits across it
+        cands = [(along, abs(acr - across), abs(h - sz) if np.isfinite(h) else 0.0, j)
+                 for j, (sx, sy, sz) in enumerate(part_sizes) for along, acr in ((sx, sy), (sy, sx))]
+        cands = sorted({c for c in cands if c[1] <= tolerance and c[2] <= tolerance})
+        for n in range(2, max_parts + 1):
+            if not cands or n * min(c[0] for c in cands) > row_len + 3.0 * tolerance:
+                break  # longer rows only
+            for row in combinations_with_replacement(cands, n):
+                misfit = abs(sum(c[0] for c in row) - row_len) + max(c[1] for c in row) + max(c[2] for c in row)
+                if misfit > 3.0 * tolerance:
+                    continue
+                lengths = [c[0] for c in row]
+                if n == k and all(c[3] == index for c in row):
+                    best_same = min(best_same, misfit)
+                elif n != k or max(lengths) - min(lengths) > tolerance:
+                    best_other = min(best_other, misfit)
+    return best_other < best_same + 0.5 * tolerance
+
+
+def _entry_error(size, entry) -> float:
+    """Sum of the differences (m) between a measured (length, width, height) and a catalogue entry standing."""
+    sx, sy, sz = entry
+    err = abs(size[0] - max(sx, sy)) + abs(size[1] - min(sx, sy))
+    return err + (abs(size[2] - sz) if np.isfinite(size[2]) else 0.0)
+
+
+def _apply_catalogue(det: Detection, piece: np.ndarray, world_crop, surround_z: float, depth, camera: PinholeCamera,
+                     T_world_camera: np.ndarray, params: DetectionParams, row_ok: bool = True) -> list[Detection]:
+    """A measured region named by the catalogue: one part, ``k`` parts in a row (split), or none (flagged).
+
+    The row of a nearly square region can run along either side of it: both splits are measured
+    and the one whose pieces are clearly more like the entry (by half the tolerance per piece) is
+    kept; if neither is (two 3 x 6 cm blocks side by side make a 6 x 6 cm face that halves into
+    3 x 6 cm pieces either way), the region is reported whole and flagged.
+    """
+    footprint = det.position_camera[2] / np.sqrt(camera.fx * camera.fy)
+    tol = max(params.size_tolerance, params.size_tolerance_px * footprint)
+    k, index, along_length = match_catalogue(det.size, params.part_sizes, tol, params.max_parts)
+    if k <= 1:  # one part of the catalogue, or none (then flagged)
+        return [replace(det, part_index=index, merged=det.merged or k == 0)]
+    if not row_ok or _other_row(det.size, params.part_sizes, tol, params.max_parts, k, index):
+        return [replace(det, merged=True, part_index=-1)]  # not one clean rectangle, or the cuts are not known
+    r0, c0 = world_crop[2:4]
+    options = (along_length, not along_length) if abs(det.size[0] - det.size[1]) <= 2.0 * tol else (along_length,)
+    results = []
+    for along in options:
+        out = []
+        for sub in _split_row(piece, det, k, along, world_crop, camera, T_world_camera, params.top_tolerance):
+            rr, cc = np.nonzero(sub)
+            if rr.size < params.min_area_px:
+                continue
+            d = _measure(det.color, rr + r0, cc + c0, depth, camera, T_world_camera, surround_z, depth.shape, True,
+                         params, world_crop)
+            if not (d.depth_missing or d.touches_border):
+                k1, i1, _ = match_catalogue(d.size, params.part_sizes, tol, params.max_parts)
+                d = replace(d, part_index=i1 if k1 == 1 else -1)
+            out.append(d)
+        # a row whose slices are not all catalogue parts was cut in the wrong place (or is no row)
+        ok = len(out) == k and all(d.part_index >= 0 for d in out)
+        err = sum(_entry_error(d.size, params.part_sizes[index]) for d in out) / k if ok else np.inf
+        results.append((err, out))
+    results.sort(key=lambda r: r[0])
+    if not np.isfinite(results[0][0]) or (len(results) == 2 and results[1][0] - results[0][0] < 0.5 * tol):
+        return [replace(det, merged=True, part_index=-1)]  # no good row, or both ways are rows of the entry
+    return results[0][1]
+
+
+def _name_parts(color, comp, measured, world_crop, any_crop, depth, camera: PinholeCamera, T_world_camera: np.ndarray,
+                params: DetectionParams) -> list[Detection]:
+    """The catalogue applied to the measured pieces ``(mask, Detection, surround height)`` of one region.
+
+    When the image cues cut the region into pieces that the catalogue does not know (a cut in
+    the wrong place), the whole region is tried as a row of equal parts and that split is kept
+    if every one of its pieces is a catalogue part.
+    """
+    out = []
+    for piece, det, surround, ambiguous in measured:
+        if det.depth_missing or det.touches_border:
+            out.append(det)
+        else:
+            out += _apply_catalogue(det, piece, world_crop, surround, depth, camera, T_world_camera, params,
+                                    row_ok=not ambiguous)
+    if (len(measured) > 1 and not any(m[3] for m in measured)
+            and any(d.part_index < 0 and not (d.depth_missing or d.touches_border) for d in out)):
+        r0, c0 = world_crop[2:4]
+        rr, cc = np.nonzero(comp)
+        depth_crop = depth[r0:r0 + comp.shape[0], c0:c0 + comp.shape[1]]
+        surround = _surround_height(comp, any_crop, depth_crop, camera, T_world_camera, r0, c0)
+        whole = _measure(color, rr + r0, cc + c0, depth, camera, T_world_camera, surround, depth.shape, True, params,
+                         world_crop)
+        if not (whole.depth_missing or whole.touches_border):
+            rows = _apply_catalogue(whole, comp, world_crop, surround, depth, camera, T_world_camera, params)
+            if len(rows) > 1 and all(d.part_index >= 0 for d in rows):
+                return rows
+    return out
+
+
 # ---------------------------------------------------------------------- measuring
 def _wrap_half_turn(angle: float) -> float:
     return float((angle + np.pi / 2) % np.pi - np.pi / 2)
@@ -572,7 +857,12 @@ def _wrap_half_turn(angle: float) -> float:
 
 def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image_shape, merged, params,
              world_crop) -> Detection:
-    """Measure one part from its pixels; ``world_crop = (zw_crop, xy_crop, r0, c0)`` from :func:`_world_crop`."""
+    """Measure one part from its pixels.
+
+    ``world_crop = (zw_crop, xy_crop, r0, c0, v_crop, trim_crop)``: the world heights and x-y of
+    :func:`_world_crop`, the HSV value (brightness) of the crop at ``(r0, c0)`` and the pixels of the
+    colour that the opening took off (or None).
+    """
     H, W = image_shape
     area = int(rows.size)
     centroid = np.array([cols.mean(), rows.mean()])
@@ -588,7 +878,7 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
                          True, touches, merged, n_valid)
     R = T_world_camera[:3, :3]
     t = T_world_camera[:3, 3]
-    zw_crop, xy_crop, r0, c0 = world_crop  # the part's points in the world, computed once per region
+    zw_crop, xy_crop, r0, c0, v_crop, trim_crop = world_crop  # the part's points in the world, once per region
     zw = zw_crop[rows[valid] - r0, cols[valid] - c0]
     xy_all = xy_crop[rows[valid] - r0, cols[valid] - c0]  # mm
     z_top = np.percentile(zw, 95)
@@ -606,11 +896,20 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
     hull = cv2.convexHull(xy_mm)
     rect = cv2.minAreaRect(hull)  # the same rectangle as of all the points, faster
     (w, h) = rect[1]
-    mom = cv2.moments(hull)
-    if mom["m00"] > 1e-9:
-        cx, cy = mom["m10"] / mom["m00"], mom["m01"] / mom["m00"]
-    else:
-        cx, cy = rect[0]
+    # the centre is the area centroid of the top face's pixels where their rays meet its plane
+    # (:func:`_face_centre`): the part's bright pixels (the side faces are shaded darker) at the
+    # face's height or without depth (the dropouts at its edges), with the corner pixels the
+    # opening took off
+    f_rows, f_cols = rows, cols
+    if trim_crop is not None:
+        own = np.zeros(trim_crop.shape, np.uint8)
+        own[rows - r0, cols - c0] = 1
+        extra_r, extra_c = np.nonzero(trim_crop & (cv2.dilate(own, np.ones((3, 3), np.uint8)) > 0))
+        f_rows, f_cols = np.concatenate([rows, extra_r + r0]), np.concatenate([cols, extra_c + c0])
+    band = np.zeros(f_rows.size, bool)
+    band[np.flatnonzero(valid)[top]] = True
+    cx, cy = _face_centre(f_rows, f_cols, v_crop[f_rows - r0, f_cols - c0], zw_crop[f_rows - r0, f_cols - c0], band,
+                          z_face, params, camera, T_world_camera)
     corners = cv2.boxPoints(rect)
     e1 = corners[1] - corners[0]
     e2 = corners[2] - corners[1]
@@ -625,7 +924,7 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
     height = z_face - surround_z if np.isfinite(surround_z) else float("nan")
     p_world = np.array([cx / 1000.0, cy / 1000.0, z_face])
     p_cam = R.T @ (p_world - t)
-    if params.max_size is not None and length > params.max_size:
+    if params.max_size is not None and params.part_sizes is None and length > params.max_size:
         merged = True
     # the top face must explain the part: its side faces lie over the face's outline in x-y;
     # points well outside it (more than two footprints, at least 5 mm) are another part's
@@ -640,6 +939,60 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
         merged = True
     return Detection(color, centroid, area, box_px, angle, p_cam, p_world, np.array([length, width, height]),
                      False, touches, merged, n_valid)
+
+
+def _face_centre(rows, cols, v, zw, band, z_face, params: DetectionParams, camera: PinholeCamera,
+                 T_world_camera: np.ndarray) -> tuple[float, float]:
+    """Centre (mm, world x-y) of a part's top face at height ``z_face``: the area centroid of its pixels.
+
+    The face's pixels are the part's pixels ``rows, cols`` (N,) that are bright (HSV value ``v``
+    at least ``params.face_brightness`` times the lower median of the ``band`` pixels, the points
+    near the face's height: the side faces are shaded darker) and not more than
+    ``params.top_tolerance`` off the face's height in ``zw`` (NaN without depth passes: the
+    dropouts at the face's edges are face pixels). The part of a top face in another part's
+    shadow is darker too and left out (less than half of it: the median is then a lit pixel).
+
+    Each pixel stands for the patch of the plane its square covers: its ray ``d`` (world frame,
+    optical z component 1) meets the plane at ``eye + s d`` with ``s = (z_face - eye_z) / d_z``,
+    and the patch's area is ``s^2 / (fx fy |d_z|)``. The centroid of these patches is the
+    face's centroid up to the pixels cut by its outline: half of such a pixel lies in the face on
+    average, so the estimate is unbiased (the hull of the pixel centres falls short of every edge by
+    up to a pixel footprint, which is 4 mm obliquely at 1 m), and an edge oblique to the pixel grid
+    averages over many cut pixels. The rays come from the pixels, not from their depth: depth
+    noise moves a point along its ray, not the pixel. Numba kernel
+    :func:`robokit.vision._kernels.face_centre_kernel` without distortion, else its twin
+    :func:`_face_centre_numpy`.
+    """
+    x, y = _face_centre_any(rows, cols, v, zw, band, z_face, params.top_tolerance, params.face_brightness, camera,
+                            T_world_camera)
+    if not np.isfinite(x):  # no pixel passed (the band's points far off its median with much noise): the band
+        x, y = _face_centre_any(rows[band], cols[band], v[band], zw[band], band[band], z_face, np.inf, 0.0, camera,
+                                T_world_camera)
+    return 1000.0 * x, 1000.0 * y
+
+
+def _face_centre_any(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera):
+    """The kernel without distortion, else its numpy twin: world (x, y), m, NaN if no pixel passes."""
+    if camera.distortion is not None:
+        return _face_centre_numpy(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera)
+    return _kernels.face_centre_kernel(rows, cols, v, zw, band, z_face, tol, brightness, camera.fx, camera.fy,
+                                       camera.cx, camera.cy, np.ascontiguousarray(T_world_camera[:3, :3]),
+                                       np.ascontiguousarray(T_world_camera[:3, 3]))
+
+
+def _face_centre_numpy(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera):
+    """Numpy twin of :func:`robokit.vision._kernels.face_centre_kernel` (any distortion): world (x, y), m."""
+    vb = np.sort(v[band])
+    v_min = brightness * float(vb[(vb.size + 1) // 2 - 1])  # the lower median
+    face = (v >= v_min) & ~(np.abs(zw - z_face) > tol)
+    if not face.any():
+        return np.nan, np.nan
+    d = camera.normalized_rays(cols[face].astype(np.float64), rows[face].astype(np.float64)) @ T_world_camera[:3, :3].T
+    eye = T_world_camera[:3, 3]
+    s = (z_face - eye[2]) / d[:, 2]
+    w = s * s / np.abs(d[:, 2])
+    c = eye[:2] + (w @ (s[:, None] * d[:, :2])) / w.sum()
+    return float(c[0]), float(c[1])
 
 
 def _world_crop(comp, depth_crop, camera, T_world_camera, r0, c0):
@@ -702,6 +1055,9 @@ def detect_parts(bgr, depth, camera: PinholeCamera, T_world_camera, colors: Sequ
     list of Detection
         Sorted by colour (in the order asked) and then by area, largest first. Parts without
         depth, cut by the image border, or touching other parts are reported with their flags.
+        With a part catalogue (``params.part_sizes``) each detection names its entry
+        (``part_index``), rows of equal parts are split, and regions no entry explains are
+        flagged ``merged``.
 
     Raises
     ------
@@ -739,11 +1095,13 @@ def detect_parts(bgr, depth, camera: PinholeCamera, T_world_camera, colors: Sequ
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
     kernel = (cv2.getStructuringElement(cv2.MORPH_RECT, (params.open_kernel, params.open_kernel))
               if params.open_kernel > 1 else None)
-    masks = {}
+    masks, trimmed = {}, {}
     for name in colors:
         mask = color_mask(hsv, table[name])
         if kernel is not None:
-            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+            opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+            trimmed[name] = cv2.subtract(mask, opened)  # the pixels the opening took off (the top faces' corners)
+            mask = opened
         masks[name] = mask
     mask_any = None
     for mask in masks.values():
@@ -783,18 +1141,26 @@ def detect_parts(bgr, depth, camera: PinholeCamera, T_world_camera, colors: Sequ
                 faces, ambiguous = _top_faces(piece, zw_crop, xy_crop, v_crop, step, T_world_camera[:3, 3], params)
                 if len(faces) > 1:
                     face_z = [float(np.nanmedian(zw_crop[f])) for f in faces]
-                    split += _assign(piece, faces, face_z, zw_crop, params.plateau_gap / 2)
+                    sub = _assign(piece, faces, face_z, zw_crop, params.plateau_gap / 2)
+                    split += [(p, False) for p in sub]
                     merged = True
                 else:
-                    split.append(piece)
+                    split.append((piece, ambiguous))  # ambiguous: not one convex face, no clean cut
                     merged = merged or ambiguous
-            for piece in split:
+            trim_crop = trimmed[name][r0:r1, c0:c1] > 0 if name in trimmed else None
+            world_crop = (zw_crop, xy_crop, r0, c0, v_crop, trim_crop)
+            measured = []
+            for piece, ambiguous in split:
                 rr, cc = np.nonzero(piece)
                 if rr.size < params.min_area_px:
                     continue
                 surround = _surround_height(piece, any_crop, depth_crop, camera, T_world_camera, r0, c0)
-                found.append(_measure(name, rr + r0, cc + c0, depth, camera, T_world_camera, surround,
-                                      (H, W), merged, params, (zw_crop, xy_crop, r0, c0)))
+                measured.append((piece, _measure(name, rr + r0, cc + c0, depth, camera, T_world_camera, surround,
+                                                 (H, W), merged, params, world_crop), surround, ambiguous))
+            if params.part_sizes is None:
+                found += [det for _, det, _, _ in measured]
+            else:
+                found += _name_parts(name, comp, measured, world_crop, any_crop, depth, camera, T_world_camera, params)
         found.sort(key=lambda d: -d.area_px)
         detections.extend(found)
     return detections

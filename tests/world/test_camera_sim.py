@@ -324,3 +324,77 @@ def test_docstring_examples(module):
 
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
+
+
+def test_depth_noise_is_near_gaussian():
+    # the sum of twelve 5-bit uniforms: its distribution function is the Gaussian's to within the
+    # sampling error and the grid of the sums (1 / sqrt(1023) sigma; compared between grid points)
+    import math
+
+    s, cam, T_wc = flat_view(1.0)
+    z = np.concatenate([s.render(cam, T_wc, noise=NoiseModel(color_sigma=0.0), seed=k)[1].ravel() for k in range(3)])
+    x = np.sort((z[np.isfinite(z)] - 1.0) / 0.0015)
+    assert x.size > 50000
+    mids = (np.arange(-120, 120) + 0.5) / math.sqrt(1023.0)  # between the grid points, out to 3.8 sigma
+    empirical = np.searchsorted(x, mids) / x.size
+    gauss = np.array([0.5 * (1.0 + math.erf(m / math.sqrt(2.0))) for m in mids])
+    assert np.max(np.abs(empirical - gauss)) < 0.01  # Kolmogorov distance; exact: 0.0023, sampling: 0.006
+    kurtosis = np.mean(x**4) / np.mean(x**2) ** 2
+    assert kurtosis == pytest.approx(2.9, abs=0.1)  # Gaussian 3, twelve uniforms 3 - 0.1
+    assert np.abs(x).max() <= 6.0 + 1e-3
+
+
+def test_charuco_board_renders_its_printed_image():
+    # seen from the front, face-on, 20 px per square, flat colours: the image is the board's pattern
+    import cv2
+
+    from robokit.vision.calibration import CharucoBoard
+
+    board = CharucoBoard((5, 4), 0.04, 0.03)
+    s = SimScene(background="gray")
+    s.add_charuco_board("board", np.eye(4), board, margin=0.0)
+    cam = PinholeCamera(500.0, 500.0, 99.5, 79.5, 200, 160)
+    T_wc = look_at([0.0, 0.0, 1.0], [0.0, 0.0, 0.0], up=(0.0, 1.0, 0.0))  # image up = board +y, right = +x
+    bgr, depth = s.render(cam, T_wc, shading=False)
+    np.testing.assert_allclose(depth[80, 100], 1.0, atol=1e-6)
+    white = np.array(camera_sim.COLORS_BGR["white"], dtype=float)
+    seen = bgr[40:120, 50:150, 1].astype(float) / white[1]  # the 20 x 16 cm board: 100 x 80 px
+    expected = cv2.resize(board.image(64), (100, 80), interpolation=cv2.INTER_AREA).astype(float) / 255.0
+    expected = _k.BLACK_SQUARE + (1.0 - _k.BLACK_SQUARE) * expected
+    # the pyramid's Gaussian adds a blur of about 0.7 px to the ideal box-filtered pixels; with it,
+    # the pattern is where it should be (one pixel off, or mirrored, the difference is 0.1 or more)
+    assert np.mean(np.abs(seen - cv2.GaussianBlur(expected, (0, 0), 0.7))) < 0.03
+    assert np.mean(np.abs(seen - expected)) < 0.1
+    assert np.corrcoef(seen.ravel(), expected.ravel())[0, 1] > 0.95
+    # turned by a half turn about z the image turns with it
+    T = np.eye(4)
+    T[:2, :2] = [[-1.0, 0.0], [0.0, -1.0]]
+    s.set_pose("board", T)
+    turned, _ = s.render(cam, T_wc, shading=False)
+    turned = turned[40:120, 50:150, 1].astype(float) / white[1]
+    assert np.mean(np.abs(turned - cv2.GaussianBlur(expected[::-1, ::-1], (0, 0), 0.7))) < 0.03
+    # seen from behind: no pattern, a white board
+    back = look_at([0.0, 0.0, -1.0], [0.0, 0.0, 0.0], up=(0.0, 1.0, 0.0))
+    rear, _ = s.render(cam, back, shading=False)
+    assert np.all(rear[45:115, 60:140] == np.rint(white))
+    assert s.charuco("board") is board
+
+
+def test_bad_charuco_board_input_raises():
+    from robokit.vision.calibration import CharucoBoard
+
+    s = SimScene()
+    s.add_floor()
+    with pytest.raises(InputError, match="board"):
+        s.add_charuco_board("c", np.eye(4), board=(5, 4))
+    with pytest.raises(LimitError, match="margin"):
+        s.add_charuco_board("c", np.eye(4), CharucoBoard(), margin=-0.01)
+    with pytest.raises(LimitError, match="px_per_square"):
+        s.add_charuco_board("c", np.eye(4), CharucoBoard(), px_per_square=4)
+    with pytest.raises(NotOrthonormalError, match="T_world_board"):
+        s.add_charuco_board("c", np.diag([1.0, 2.0, 1.0, 1.0]), CharucoBoard())
+    with pytest.raises(InputError, match="not a ChArUco board"):
+        s.charuco("floor")
+    s.add_charuco_board("c", np.eye(4))  # the default board
+    with pytest.raises(InputError, match="not a chessboard"):
+        s.chessboard("c")
