@@ -37,7 +37,7 @@ PUBLISHED = {"intel": ("0.070 +/- 0.083", "0.031 +/- 0.026"), "aces": ("0.060 +/
 
 
 def single(name: str, particles: int, linear: float, angular: float, seed: int, png: str | None,
-           proposal: str = "gaussian") -> dict:
+           proposal: str = "match") -> dict:
 
     from robokit._data import data_path
     from robokit.slam.cli import run_gmapping_on_log
@@ -84,7 +84,7 @@ def main() -> int:
     ap.add_argument("--png", default=None)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--proposal", default="gaussian", choices=("gaussian", "match"),
+    ap.add_argument("--proposal", default="match", choices=("gaussian", "match"),
                     help="GMappingParams.proposal (with --single)")
     args = ap.parse_args()
     if args.single:

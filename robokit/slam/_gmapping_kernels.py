@@ -11,9 +11,13 @@ Particle maps in shared tiles (copy on write)
         hits (``[..., 0]``) and visits (``[..., 1]``) of each cell (GMapping's ``PointAccumulator``
         n and visits); both are halved when visits would overflow, which keeps their ratio, the
         occupancy ``hits / visits``.
-    ``tile_means`` (T, TILE, TILE, 2) int8
-        the mean position of the hits in the cell relative to its centre, in units of
-        ``delta / 254`` (x then y): GMapping's accumulated hit point, in two bytes.
+    ``tile_sums`` (T, TILE, TILE, 2) int16
+        the sum of the hit positions in the cell relative to its centre, each hit rounded to
+        ``delta / 254`` (x then y), halved with the counts: GMapping's accumulated hit point
+        ``acc``, whose mean ``acc / hits`` the matcher uses. A sum, not a running mean: a running
+        mean kept in whole units stops moving once ``hits`` is large (every later correction
+        rounds to 0), which froze the cells' hit points at their first few hits. With at most
+        255 hits of at most 127 units the sum fits in int16.
 
     Free tiles are a stack ``free`` (T,) with its height in ``state[0]``. Cell (r, c) of the map
     (``r = floor((y - oy) / delta)``, ``c = floor((x - ox) / delta)``) lies in tile
@@ -22,9 +26,14 @@ Particle maps in shared tiles (copy on write)
 Matching
     A cell is *occupied* for the matcher when ``hits > FULLNESS * visits`` (GMapping's
     ``fullnessThreshold`` 0.1); unknown cells are not. Beam end points are looked up in the
-    ``(2 kernelSize + 1)^2`` cells around their end cell; a candidate counts only when the cell just
-    before the end point (``sqrt(2) delta`` closer to the laser, shifted the same way) is not
-    occupied, as in GMapping.
+    ``(2 kernelSize + 1)^2`` cells around their end cell, and the nearest mean hit point among the
+    occupied ones is the beam's correspondence. With ``free_check`` a candidate counts only when
+    the cell just before the end point (``sqrt(2) delta`` closer to the laser, shifted the same
+    way) is not occupied: the test GMapping's matcher is written to make. Its code computes that
+    cell's offset by passing a difference vector through ``world2map`` (an absolute conversion),
+    so the cell it actually tests lies about half the initial map size away (100 m with the
+    default map) and is almost never occupied; ``GMappingParams.free_cell_check`` (default False)
+    chooses between the two.
 
 Twins
     ``score_pose_reference``, ``optimize_pose_reference`` and ``register_scan_reference`` are plain
@@ -72,9 +81,12 @@ def _occupied(table, tile_counts, p, r, c):
 
 
 @jit
-def score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
-               sigma, lsigma, kernel, lskip):
+def score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
+               sigma, lsigma, kernel, lskip, free_check):
     """GMapping's ``likelihoodAndScore`` for particle ``p`` at robot pose (x, y, th).
+
+    ``free_check``: count a correspondence only where the cell ``sqrt(2) delta`` before the end
+    point (shifted like the candidate cell) is not occupied (see the module docs).
 
     Returns (score s = sum exp(-d^2 / sigma), log-likelihood l = sum -d^2 / lsigma (noHit for
     beams without correspondence), number of matched beams).
@@ -137,7 +149,9 @@ def score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser
                 n = tile_counts[t, i, k, 0]
                 if not (n > 0 and n > FULLNESS * tile_counts[t, i, k, 1]):
                     continue
-                if t_f == -2:
+                if not free_check:
+                    pass
+                elif t_f == -2:
                     if _occupied(table, tile_counts, p, fr + a, fc + b):
                         continue
                 elif t_f >= 0:
@@ -146,8 +160,9 @@ def score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser
                     n2 = tile_counts[t_f, i2, k2, 0]
                     if n2 > 0 and n2 > FULLNESS * tile_counts[t_f, i2, k2, 1]:
                         continue
-                mx = ox + (cc + 0.5) * delta + tile_means[t, i, k, 0] * (delta / MEAN_SCALE)
-                my = oy + (rr + 0.5) * delta + tile_means[t, i, k, 1] * (delta / MEAN_SCALE)
+                scale = delta / (MEAN_SCALE * n)
+                mx = ox + (cc + 0.5) * delta + tile_sums[t, i, k, 0] * scale
+                my = oy + (rr + 0.5) * delta + tile_sums[t, i, k, 1] * scale
                 d2 = (hx - mx) ** 2 + (hy - my) ** 2
                 if d2 < best:
                     best = d2
@@ -161,8 +176,8 @@ def score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser
 
 
 @jit
-def optimize_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
-                  sigma, lsigma, kernel, lskip, lstep, astep, iterations):
+def optimize_pose(table, tile_counts, tile_sums, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
+                  sigma, lsigma, kernel, lskip, free_check, lstep, astep, iterations):
     """GMapping's hill climbing: try +-lstep in x and y and +-astep in theta, halve the steps
     when nothing improves, stop after ``iterations`` refinements without improvement.
 
@@ -171,8 +186,8 @@ def optimize_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, la
     cur_x = x
     cur_y = y
     cur_t = th
-    cur, _, _ = score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
-                           sigma, lsigma, kernel, lskip)
+    cur, _, _ = score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges, usable,
+                           sigma, lsigma, kernel, lskip, free_check)
     ld = lstep
     ad = astep
     refinement = 0
@@ -202,8 +217,8 @@ def optimize_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, la
                 tt += ad
             else:
                 tt -= ad
-            sc, _, _ = score_pose(table, tile_counts, tile_means, p, ox, oy, delta, tx, ty, tt, laser, bcos, bsin, ranges,
-                                  usable, sigma, lsigma, kernel, lskip)
+            sc, _, _ = score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, tx, ty, tt, laser, bcos, bsin, ranges,
+                                  usable, sigma, lsigma, kernel, lskip, free_check)
             if sc > cur:
                 cur = sc
                 bx = tx
@@ -239,8 +254,8 @@ def _motion_log_lik(prev, x, y, th, odo_delta, motion_std):
 
 
 @parallel_jit
-def improved_proposal(table, tile_counts, tile_means, ox, oy, delta, poses, prev_poses, odo_delta, motion_std, laser, bcos, bsin,
-                      ranges, usable, sigma, lsigma, kernel, lskip, lstep, astep, iterations,
+def improved_proposal(table, tile_counts, tile_sums, ox, oy, delta, poses, prev_poses, odo_delta, motion_std, laser, bcos, bsin,
+                      ranges, usable, sigma, lsigma, kernel, lskip, free_check, lstep, astep, iterations,
                       llrange, llstep, larange, lastep, min_score, sample, noise, log_eta, scores, matched):
     """The improved proposal of Grisetti et al. 2007 for every particle, in place.
 
@@ -258,20 +273,20 @@ def improved_proposal(table, tile_counts, tile_means, ox, oy, delta, poses, prev
     nx = int(math.floor(llrange / llstep + 1e-9))
     nt = int(math.floor(larange / lastep + 1e-9))
     for p in prange(P):
-        mx, my, mt, sc = optimize_pose(table, tile_counts, tile_means, p, ox, oy, delta, poses[p, 0], poses[p, 1], poses[p, 2],
-                                       laser, bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip,
+        mx, my, mt, sc = optimize_pose(table, tile_counts, tile_sums, p, ox, oy, delta, poses[p, 0], poses[p, 1], poses[p, 2],
+                                       laser, bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip, free_check,
                                        lstep, astep, iterations)
         scores[p] = sc
         if not (sc > min_score):
-            _, l, _ = score_pose(table, tile_counts, tile_means, p, ox, oy, delta, poses[p, 0], poses[p, 1], poses[p, 2], laser,
-                                 bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip)
+            _, l, _ = score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, poses[p, 0], poses[p, 1], poses[p, 2], laser,
+                                 bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip, free_check)
             log_eta[p] = l
             matched[p] = 0
             continue
         matched[p] = 1
         if not sample:
-            _, l, _ = score_pose(table, tile_counts, tile_means, p, ox, oy, delta, mx, my, mt, laser,
-                                 bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip)
+            _, l, _ = score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, mx, my, mt, laser,
+                                 bcos, bsin, ranges, usable, sigma, lsigma, kernel, lskip, free_check)
             poses[p, 0] = mx
             poses[p, 1] = my
             poses[p, 2] = _wrap(mt)
@@ -289,8 +304,8 @@ def improved_proposal(table, tile_counts, tile_means, ox, oy, delta, poses, prev
                     x = mx + i * llstep
                     y = my + j * llstep
                     th = mt + t * lastep
-                    _, l, _ = score_pose(table, tile_counts, tile_means, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges,
-                                         usable, sigma, lsigma, kernel, lskip)
+                    _, l, _ = score_pose(table, tile_counts, tile_sums, p, ox, oy, delta, x, y, th, laser, bcos, bsin, ranges,
+                                         usable, sigma, lsigma, kernel, lskip, free_check)
                     v = l + _motion_log_lik(prev_poses[p], x, y, th, odo_delta, motion_std)
                     terms[k] = v
                     offs[k, 0] = i * llstep
@@ -350,7 +365,7 @@ def improved_proposal(table, tile_counts, tile_means, ox, oy, delta, poses, prev
 
 
 @jit
-def _own_tile(table, tile_counts, tile_means, refcnt, free, state, p, tr, tc):
+def _own_tile(table, tile_counts, tile_sums, refcnt, free, state, p, tr, tc):
     """Make tile (tr, tc) of particle p exclusive to it (allocate or copy on write); False if the pool is full."""
     t = table[p, tr, tc]
     if t >= 0 and refcnt[t] == 1:
@@ -361,10 +376,10 @@ def _own_tile(table, tile_counts, tile_means, refcnt, free, state, p, tr, tc):
     nt = free[state[0]]
     if t < 0:
         tile_counts[nt] = 0
-        tile_means[nt] = 0
+        tile_sums[nt] = 0
     else:
         tile_counts[nt] = tile_counts[t]
-        tile_means[nt] = tile_means[t]
+        tile_sums[nt] = tile_sums[t]
         refcnt[t] -= 1
     refcnt[nt] = 1
     table[p, tr, tc] = nt
@@ -372,20 +387,44 @@ def _own_tile(table, tile_counts, tile_means, refcnt, free, state, p, tr, tc):
 
 
 @jit
-def _visit(tile_counts, t, i, j):
+def _visit(tile_counts, tile_sums, t, i, j):
     if tile_counts[t, i, j, 1] == 255:
         tile_counts[t, i, j, 0] = tile_counts[t, i, j, 0] >> 1
         tile_counts[t, i, j, 1] = tile_counts[t, i, j, 1] >> 1
+        tile_sums[t, i, j, 0] = _half(tile_sums[t, i, j, 0])
+        tile_sums[t, i, j, 1] = _half(tile_sums[t, i, j, 1])
     tile_counts[t, i, j, 1] += 1
 
 
 @jit
-def register_scans(table, tile_counts, tile_means, refcnt, free, state, start, ox, oy, delta, poses, laser,
+def _half(v):
+    """v / 2 rounded toward zero (keeps the sum's sign and its bound 127 * hits)."""
+    return v // 2 if v >= 0 else -((-v) // 2)
+
+
+@jit
+def _hit(tile_counts, tile_sums, t, i, j, ex, ey, delta):
+    """A visit and a hit of cell (i, j) of tile t at offset (ex, ey) m from the cell's centre."""
+    _visit(tile_counts, tile_sums, t, i, j)
+    tile_counts[t, i, j, 0] += 1
+    tile_sums[t, i, j, 0] += _quantize(ex, delta)
+    tile_sums[t, i, j, 1] += _quantize(ey, delta)
+
+
+@jit
+def _quantize(offset, delta):
+    """A hit's offset (m) from its cell's centre in units of delta / MEAN_SCALE, rounded, in [-127, 127]."""
+    return min(max(int(round(offset / delta * MEAN_SCALE)), -127), 127)
+
+
+@jit
+def register_scans(table, tile_counts, tile_sums, refcnt, free, state, start, ox, oy, delta, poses, laser,
                    bcos, bsin, ranges, usable):
     """GMapping's ``registerScan`` for particles ``start, start + 1, ...``: Bresenham from the laser
     cell to each end point, a visit for every cell before the end cell and a hit (visit, hit count,
-    running mean of the hit point) for the end cell of beams shorter than ``usable``; longer beams
-    are cut to ``usable`` and mark only free space. NaN readings are skipped.
+    the hit's offset from the cell centre added to the cell's sum) for the end cell of beams
+    shorter than ``usable``; longer beams are cut to ``usable`` and mark only free space. NaN
+    readings are skipped.
 
     Each particle first makes every tile its rays touch its own (copy on write), then writes.
     Returns -1 when done, or the particle at which the pool ran out of free tiles (nothing of
@@ -432,7 +471,7 @@ def register_scans(table, tile_counts, tile_means, refcnt, free, state, start, o
                     if r >= 0 and c >= 0 and tr < TH and tc < TW:
                         if phase == 0:
                             if tr != last_tr or tc != last_tc:
-                                if not _own_tile(table, tile_counts, tile_means, refcnt, free, state, p, tr, tc):
+                                if not _own_tile(table, tile_counts, tile_sums, refcnt, free, state, p, tr, tc):
                                     return p
                                 last_tr = tr
                                 last_tc = tc
@@ -441,17 +480,10 @@ def register_scans(table, tile_counts, tile_means, refcnt, free, state, start, o
                             i = r & TILE_MASK
                             k = c & TILE_MASK
                             if not last:
-                                _visit(tile_counts, t, i, k)
+                                _visit(tile_counts, tile_sums, t, i, k)
                             elif hit:
-                                _visit(tile_counts, t, i, k)
-                                n = tile_counts[t, i, k, 0] + 1
-                                tile_counts[t, i, k, 0] = n
-                                qx = (hx - (ox + (c + 0.5) * delta)) / delta * MEAN_SCALE
-                                qy = (hy - (oy + (r + 0.5) * delta)) / delta * MEAN_SCALE
-                                mx = tile_means[t, i, k, 0] + (qx - tile_means[t, i, k, 0]) / n
-                                my = tile_means[t, i, k, 1] + (qy - tile_means[t, i, k, 1]) / n
-                                tile_means[t, i, k, 0] = min(max(int(round(mx)), -127), 127)
-                                tile_means[t, i, k, 1] = min(max(int(round(my)), -127), 127)
+                                _hit(tile_counts, tile_sums, t, i, k, hx - (ox + (c + 0.5) * delta),
+                                     hy - (oy + (r + 0.5) * delta), delta)
                     if last:
                         break
                     e2 = 2 * err
@@ -465,7 +497,7 @@ def register_scans(table, tile_counts, tile_means, refcnt, free, state, start, o
 
 
 @jit
-def dense_map(table, tile_counts, tile_means, p, counts_out, means_out):
+def dense_map(table, tile_counts, tile_sums, p, counts_out, sums_out):
     """Copy particle p's tiles into dense arrays (TH * TILE, TW * TILE, 2); unknown cells stay 0."""
     for tr in range(table.shape[1]):
         for tc in range(table.shape[2]):
@@ -476,15 +508,16 @@ def dense_map(table, tile_counts, tile_means, p, counts_out, means_out):
                 for k in range(TILE):
                     for m in range(2):
                         counts_out[tr * TILE + i, tc * TILE + k, m] = tile_counts[t, i, k, m]
-                        means_out[tr * TILE + i, tc * TILE + k, m] = tile_means[t, i, k, m]
+                        sums_out[tr * TILE + i, tc * TILE + k, m] = tile_sums[t, i, k, m]
 
 
 # ----------------------------------------------------------------------------------------------
 # plain numpy twin of the matcher's score, used by the tests
 
 
-def score_pose_reference(counts, means, p, ox, oy, delta, pose, laser, angles, ranges, usable, sigma, lsigma, kernel):
-    """numpy twin of :func:`score_pose` with lskip = 0 on dense maps ``counts``, ``means`` (P, H, W, 2)
+def score_pose_reference(counts, sums, p, ox, oy, delta, pose, laser, angles, ranges, usable, sigma, lsigma, kernel,
+                         free_check):
+    """numpy twin of :func:`score_pose` with lskip = 0 on dense maps ``counts``, ``sums`` (P, H, W, 2)
     (vectorised over beams and kernel cells)."""
     x, y, th = pose
     lx = x + math.cos(th) * laser[0] - math.sin(th) * laser[1]
@@ -515,11 +548,14 @@ def score_pose_reference(counts, means, p, ox, oy, delta, pose, laser, angles, r
     for da in range(-kernel, kernel + 1):
         for db in range(-kernel, kernel + 1):
             rr, cc = hr + da, hc + db
-            good = occupied(rr, cc) & ~occupied(frr + da, fc + db)
+            good = occupied(rr, cc)
+            if free_check:
+                good &= ~occupied(frr + da, fc + db)
             rr_c = np.clip(rr, 0, H - 1)
             cc_c = np.clip(cc, 0, W - 1)
-            mx = ox + (cc + 0.5) * delta + means[p, rr_c, cc_c, 0] * (delta / MEAN_SCALE)
-            my = oy + (rr + 0.5) * delta + means[p, rr_c, cc_c, 1] * (delta / MEAN_SCALE)
+            hits = np.maximum(n[rr_c, cc_c], 1.0)  # only occupied cells (hits > 0) are used
+            mx = ox + (cc + 0.5) * delta + sums[p, rr_c, cc_c, 0] * delta / (MEAN_SCALE * hits)
+            my = oy + (rr + 0.5) * delta + sums[p, rr_c, cc_c, 1] * delta / (MEAN_SCALE * hits)
             d2 = (hit[:, 0] - mx) ** 2 + (hit[:, 1] - my) ** 2
             best = np.where(good & (d2 < best), d2, best)
     found = np.isfinite(best)
@@ -528,12 +564,12 @@ def score_pose_reference(counts, means, p, ox, oy, delta, pose, laser, angles, r
     return s, l, int(found.sum())
 
 
-def optimize_pose_reference(counts, means, p, ox, oy, delta, pose, laser, angles, ranges, usable, sigma, lsigma,
-                            kernel, lstep, astep, iterations):
+def optimize_pose_reference(counts, sums, p, ox, oy, delta, pose, laser, angles, ranges, usable, sigma, lsigma,
+                            kernel, free_check, lstep, astep, iterations):
     """Plain Python twin of :func:`optimize_pose` on dense maps, built on :func:`score_pose_reference`."""
     def score(q):
-        return score_pose_reference(counts, means, p, ox, oy, delta, q, laser, angles, ranges, usable, sigma, lsigma,
-                                    kernel)[0]
+        return score_pose_reference(counts, sums, p, ox, oy, delta, q, laser, angles, ranges, usable, sigma, lsigma,
+                                    kernel, free_check)[0]
 
     current = np.array(pose, dtype=float)
     cur = score(current)
@@ -556,7 +592,7 @@ def optimize_pose_reference(counts, means, p, ox, oy, delta, pose, laser, angles
             return current, best
 
 
-def register_scan_reference(counts, means, ox, oy, delta, pose, laser, angles, ranges, usable):
+def register_scan_reference(counts, sums, ox, oy, delta, pose, laser, angles, ranges, usable):
     """Plain Python twin of :func:`register_scans` for one particle's dense map (H, W, 2), in place."""
     from robokit.slam._kernels import bresenham
 
@@ -570,6 +606,7 @@ def register_scan_reference(counts, means, ox, oy, delta, pose, laser, angles, r
         if counts[r, c, 1] == 255:
             counts[r, c, 0] >>= 1
             counts[r, c, 1] >>= 1
+            sums[r, c] = np.trunc(sums[r, c] / 2)
         counts[r, c, 1] += 1
 
     for a, rng in zip(angles, ranges):
@@ -590,8 +627,5 @@ def register_scan_reference(counts, means, ox, oy, delta, pose, laser, angles, r
             elif hit:
                 visit(r, c)
                 counts[r, c, 0] += 1
-                m = int(counts[r, c, 0])
                 for axis, h, centre in ((0, hx, ox + (c + 0.5) * delta), (1, hy, oy + (r + 0.5) * delta)):
-                    q = (h - centre) / delta * MEAN_SCALE
-                    v = means[r, c, axis] + (q - means[r, c, axis]) / m
-                    means[r, c, axis] = min(max(int(round(v)), -127), 127)
+                    sums[r, c, axis] += min(max(int(round((h - centre) / delta * MEAN_SCALE)), -127), 127)

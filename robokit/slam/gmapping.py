@@ -18,17 +18,22 @@ Steps of one :meth:`GMapping.update` and the code that does them
     3. Scan matching per particle: hill climbing over (x, y, theta) with steps lstep / astep,
        halved ``iterations`` times, maximising GMapping's score
        ``sum_beams exp(-d^2 / sigma)`` of the distance ``d`` from each beam end point to the
-       nearest occupied cell's mean hit point within ``kernelSize`` cells
-       (``_gmapping_kernels.optimize_pose``).
-    4. Improved proposal: around the match the product of the observation likelihood
-       ``exp(sum -d^2 / lsigma)`` and the motion likelihood is evaluated on the grid
-       +-llsamplerange / +-lasamplerange; its mean and covariance define the Gaussian the new pose
-       is drawn from, and its sum ``eta`` is the particle's weight factor
-       (``_gmapping_kernels.improved_proposal``). When the match scores at most ``minimumScore``
-       the motion-model pose is kept and weighted by its observation likelihood. With
-       ``proposal="match"`` a particle instead takes the matched pose itself, weighted by the
-       observation likelihood there: what OpenSLAM gmapping's code does
-       (``GridSlamProcessor::scanMatch``), as opposed to the paper.
+       nearest occupied cell's mean hit point (the exact mean of all the hits in that cell)
+       within ``kernelSize`` cells (``_gmapping_kernels.optimize_pose``). By default without the
+       free-cell test that GMapping's matcher is written to make and in effect does not make
+       (``GMappingParams.free_cell_check``).
+    4. Improved proposal (``proposal="gaussian"``): around the match the product of the
+       observation likelihood ``exp(sum -d^2 / lsigma)`` and the motion likelihood is evaluated on
+       the grid +-llsamplerange / +-lasamplerange; its mean and covariance define the Gaussian the
+       new pose is drawn from, and its sum ``eta`` is the particle's weight factor
+       (``_gmapping_kernels.improved_proposal``). With ``proposal="match"`` (the default) a
+       particle instead takes the matched pose itself, weighted by the observation likelihood
+       there: what OpenSLAM gmapping's code does (``GridSlamProcessor::scanMatch``). Its pose is the
+       limit of the paper's draw when the observation is much sharper than the motion; its
+       weight is not the limit of ``eta``, which would also carry the motion likelihood at the
+       matched pose. Either way,
+       when the match scores at most ``minimumScore`` the motion-model pose is kept and weighted
+       by its observation likelihood.
     5. Weights: ``w_i proportional to exp(g (log w_i - max))`` with GMapping's smoothing gain
        ``g = 1 / (ogain * particles)``; N_eff = 1 / sum w_i^2.
     6. Selective resampling (systematic) when N_eff < resampleThreshold * particles; a copy of a
@@ -42,7 +47,7 @@ Steps of one :meth:`GMapping.update` and the code that does them
 Symbols
     ``P`` particles; ``poses`` (P, 3) robot poses in the map frame; ``log_w`` (P,) log weights;
     ``table`` (P, TH, TW) each particle's map as indices into a shared pool of 32 x 32-cell tiles
-    (``tile_counts``: hits and visits, ``tile_means``: mean hit position in the cell; see
+    (``tile_counts``: hits and visits, ``tile_sums``: sum of the hit positions in the cell; see
     :mod:`robokit.slam._gmapping_kernels`), reference counted and copied on write; ``delta`` m/cell.
 
 Conventions
@@ -84,6 +89,11 @@ from robokit.slam.pose2d import ominus
 from robokit.slam.scan import LaserScan
 
 __all__ = ["GMappingParams", "GMapping", "draw_from_motion"]
+
+#: Tiles of the pool reserved up front (6 KB each: 390 MB of address space). ``np.empty`` leaves
+#: the pages untouched, so only the tiles in use occupy memory, and the pool rarely has to grow:
+#: growing copies it, and the old and the new pool would both be resident for a moment.
+RESERVED_TILES = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -131,12 +141,26 @@ class GMappingParams:
         The grid around the match on which the proposal is evaluated (0.01, 0.01, 0.005, 0.005).
     occ_thresh : float
         Occupancy above which a cell of the output map is occupied (0.25, slam_gmapping's).
-    proposal : {"gaussian", "match"}
-        Not a gmapping parameter. "gaussian" (default): the improved proposal of the paper, a
-        pose drawn from the Gaussian fitted around the match, weighted by its normaliser.
-        "match": what OpenSLAM gmapping's code does (``GridSlamProcessor::scanMatch``): the
+    proposal : {"match", "gaussian"}
+        Not a gmapping parameter. "gaussian": the improved proposal of the paper, a pose drawn
+        from the Gaussian fitted around the match, weighted by its normaliser. "match"
+        (default): what OpenSLAM gmapping's code does (``GridSlamProcessor::scanMatch``): the
         particle takes the matched pose and its weight grows by the observation log-likelihood
-        there (no draw, no motion term).
+        there (no draw, no motion term). The Gaussian is fitted on a 3 x 3 x 3 grid 1 cm and
+        0.005 rad apart, over which GMapping's deliberately wide likelihood (lsigma) is nearly
+        flat, so each draw adds several mm of noise; "match" measured better on every real-log
+        configuration (``benchmarks/results/slam.md``: Intel 0.043 against 0.045 m, dense
+        updates 0.030 against 0.032 m, ACES 6 of 8 seeds under the C++ figure against 4 of 8).
+    free_cell_check : bool
+        Not a gmapping parameter. True: a beam's correspondence counts only if the cell
+        ``sqrt(2) delta`` before its end point is not occupied, the test GMapping's scan matcher
+        is written to make. False (default): no such test, which is what OpenSLAM gmapping's code
+        does in effect (it converts the offset of that cell with the absolute ``world2map``, so
+        it tests a cell about 100 m away; see :mod:`robokit.slam._gmapping_kernels`). Measured
+        with the Gaussian proposal (``benchmarks/results/slam.md``): on the Intel log the test
+        costs accuracy (0.049 against 0.045 m at the default updates, 0.047 against 0.032 m with
+        dense updates); on ACES it helps (median 0.050 against 0.052 m over 8 seeds), guarding
+        the big loop closure against matches to the far side of walls.
 
     Examples
     --------
@@ -170,12 +194,18 @@ class GMappingParams:
     lasamplerange: float = 0.005
     lasamplestep: float = 0.005
     occ_thresh: float = 0.25
-    proposal: str = "gaussian"
+    proposal: str = "match"
+    free_cell_check: bool = False
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "maxRange" and v is None:
+                continue
+            if f.name == "free_cell_check":
+                if not isinstance(v, (bool, np.bool_)):
+                    raise InputError(f"free_cell_check: expected True or False, got {v!r}")
+                object.__setattr__(self, f.name, bool(v))
                 continue
             if f.name == "proposal":
                 if v not in ("gaussian", "match"):
@@ -184,8 +214,9 @@ class GMappingParams:
             if f.name in ("particles", "kernelSize", "iterations", "lskip"):
                 if not isinstance(v, (int, float, np.integer, np.floating)) or isinstance(v, bool):
                     raise InputError(f"{f.name}: expected an integer, got {v!r}")
-                if not math.isfinite(v) or int(v) != v or v < (1 if f.name == "particles" else 0):
-                    raise LimitError(f"{f.name}: expected a non-negative integer (particles >= 1), got {v!r}")
+                lo = 1 if f.name == "particles" else 0
+                if not math.isfinite(v) or int(v) != v or v < lo:
+                    raise LimitError(f"{f.name}: expected an integer >= {lo}, got {v!r}")
                 object.__setattr__(self, f.name, int(v))
                 continue
             try:
@@ -283,7 +314,8 @@ class GMapping:
     initial_pose : ndarray, shape (3,), optional
         Map-frame pose of the robot at the first scan (default: the first odometry pose).
     initial_tiles : int, optional
-        Size of the map tile pool to start with (it grows by half when full).
+        Size of the map tile pool to start with (default :data:`RESERVED_TILES`; it grows by half
+        when full).
 
     Attributes
     ----------
@@ -326,7 +358,7 @@ class GMapping:
         # the particle maps: tile tables into a shared, reference-counted tile pool (copy on write)
         self.table = np.full((P, 0, 0), -1, dtype=np.int32)
         self.origin = np.zeros(2)  # map-frame position of the lower-left corner of the table
-        self._alloc_pool(max(64, 16 * P) if initial_tiles is None else max(1, int(initial_tiles)))
+        self._alloc_pool(max(RESERVED_TILES, 16 * P) if initial_tiles is None else max(1, int(initial_tiles)))
         self._odom = None
         self._last_poses = None
         self._odom_at_last = None
@@ -399,19 +431,19 @@ class GMapping:
         old = getattr(self, "tile_counts", None)
         n_old = 0 if old is None else old.shape[0]
         counts = np.empty((n_tiles, T, T, 2), dtype=np.uint8)  # pages are touched only when used
-        means = np.empty((n_tiles, T, T, 2), dtype=np.int8)
+        sums = np.empty((n_tiles, T, T, 2), dtype=np.int16)
         refcnt = np.zeros(n_tiles, dtype=np.int32)
         free = np.empty(n_tiles, dtype=np.int32)
         n_free = 0
         if old is not None:
             counts[:n_old] = self.tile_counts
-            means[:n_old] = self.tile_means
+            sums[:n_old] = self.tile_sums
             refcnt[:n_old] = self.refcnt
             n_free = int(self._state[0])
             free[:n_free] = self._free[:n_free]
         new = np.arange(n_tiles - 1, n_old - 1, -1, dtype=np.int32)
         free[n_free:n_free + new.size] = new
-        self.tile_counts, self.tile_means, self.refcnt, self._free = counts, means, refcnt, free
+        self.tile_counts, self.tile_sums, self.refcnt, self._free = counts, sums, refcnt, free
         self._state = np.array([n_free + new.size], dtype=np.int64)
 
     def _grow(self, scan_ranges, bcos, bsin) -> None:
@@ -448,7 +480,7 @@ class GMapping:
         p = self.params
         start = 0
         while True:
-            start = int(_k.register_scans(self.table, self.tile_counts, self.tile_means, self.refcnt, self._free,
+            start = int(_k.register_scans(self.table, self.tile_counts, self.tile_sums, self.refcnt, self._free,
                                           self._state, start, float(self.origin[0]), float(self.origin[1]), p.delta,
                                           poses, self.laser_offset, bcos, bsin, ranges, p.maxUrange))
             if start < 0:
@@ -474,9 +506,10 @@ class GMapping:
             log_eta = np.empty(P)
             scores = np.empty(P)
             matched = np.empty(P, dtype=np.int64)
-            _k.improved_proposal(self.table, self.tile_counts, self.tile_means, ox, oy, p.delta, self.poses, self._last_poses,
+            _k.improved_proposal(self.table, self.tile_counts, self.tile_sums, ox, oy, p.delta, self.poses, self._last_poses,
                                  odo_delta, motion_std, self.laser_offset, bcos, bsin, ranges, p.maxUrange,
-                                 p.sigma, p.lsigma, p.kernelSize, p.lskip, p.lstep, p.astep, p.iterations,
+                                 p.sigma, p.lsigma, p.kernelSize, p.lskip, p.free_cell_check, p.lstep, p.astep,
+                                 p.iterations,
                                  p.llsamplerange, p.llsamplestep, p.lasamplerange, p.lasamplestep,
                                  p.minimumScore, p.proposal == "gaussian", noise, log_eta, scores, matched)
             self.n_fallbacks += int(P - matched.sum())
@@ -587,10 +620,10 @@ class GMapping:
         if np.isnan(ranges).all():
             raise InputError("scan: no valid readings (all NaN, inf or outside [range_min, range_max)): "
                              "nothing to match")
-        x, y, t, score = _k.optimize_pose(self.table, self.tile_counts, self.tile_means, int(b), float(self.origin[0]),
+        x, y, t, score = _k.optimize_pose(self.table, self.tile_counts, self.tile_sums, int(b), float(self.origin[0]),
                                           float(self.origin[1]), p.delta, pose[0], pose[1], pose[2], self.laser_offset,
                                           bcos, bsin, ranges, p.maxUrange, p.sigma, p.lsigma, p.kernelSize, p.lskip,
-                                          p.lstep, p.astep, p.iterations)
+                                          p.free_cell_check, p.lstep, p.astep, p.iterations)
         return np.array([x, y, (t + math.pi) % (2 * math.pi) - math.pi]), float(score)
 
     # -- results -------------------------------------------------------------------------------
@@ -607,22 +640,30 @@ class GMapping:
 
         Timestamps are the scans' (NaN where a scan had none).
         """
+        return self.particle_trajectory(self.best_index())
+
+    def particle_trajectory(self, particle: int) -> tuple[np.ndarray, np.ndarray]:
+        """(timestamps (T,), poses (T, 3)) of the path of the particle now in slot ``particle``:
+        the poses at which it integrated every processed scan into its map (map frame)."""
+        if not 0 <= int(particle) < self.params.particles:
+            raise LimitError(f"particle: expected a slot in [0, {self.params.particles}), got {particle}")
         T = len(self._hist_poses)
         out = np.empty((T, 3))
-        b = self.best_index()
+        b = int(particle)
         for t in range(T - 1, -1, -1):
             out[t] = self._hist_poses[t][b]
             b = int(self._hist_parent[t][b])
         return np.array(self._hist_t), out
 
     def particle_map(self, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Dense copy of particle ``p``'s map: (hits and visits (H, W, 2) uint8, mean offsets
-        (H, W, 2) int8, origin (2,) m of cell (0, 0))."""
+        """Dense copy of particle ``p``'s map: (hits and visits (H, W, 2) uint8, sums of the hit
+        offsets from the cell centres (H, W, 2) int16 in units of delta / 254, origin (2,) m of
+        cell (0, 0))."""
         TH, TW = self.table.shape[1:]
         counts = np.zeros((TH * _k.TILE, TW * _k.TILE, 2), dtype=np.uint8)
-        means = np.zeros((TH * _k.TILE, TW * _k.TILE, 2), dtype=np.int8)
-        _k.dense_map(self.table, self.tile_counts, self.tile_means, int(p), counts, means)
-        return counts, means, self.origin.copy()
+        sums = np.zeros((TH * _k.TILE, TW * _k.TILE, 2), dtype=np.int16)
+        _k.dense_map(self.table, self.tile_counts, self.tile_sums, int(p), counts, sums)
+        return counts, sums, self.origin.copy()
 
     def best_map(self) -> OccupancyGrid:
         """The best particle's map as an :class:`OccupancyGrid` (cells with occupancy > occ_thresh
@@ -649,8 +690,9 @@ class GMapping:
     def memory_bytes(self) -> int:
         """Bytes of map memory in use: the tiles some particle refers to, plus the tile tables."""
         in_use = int(np.count_nonzero(self.refcnt))
-        return in_use * (self.tile_counts[0].nbytes + self.tile_means[0].nbytes) + int(self.table.nbytes)
+        return in_use * (self.tile_counts[0].nbytes + self.tile_sums[0].nbytes) + int(self.table.nbytes)
 
     def pool_bytes(self) -> int:
-        """Bytes of the tile pool as allocated (in use or free)."""
-        return int(self.tile_counts.nbytes + self.tile_means.nbytes)
+        """Bytes of the tile pool as allocated (in use or free; address space: the pages of tiles
+        never used are never touched)."""
+        return int(self.tile_counts.nbytes + self.tile_sums.nbytes)

@@ -42,10 +42,9 @@ def test_trajectory_error_bounded_where_odometry_drifts(house_run, mapped):
     assert mapped.n_processed > 60 and mapped.n_fallbacks == 0
 
 
-def test_map_matches_true_map(house_run, mapped):
-    """Occupied cells within one cell of a true wall (precision) and observed true walls mapped (recall)."""
-    grid = mapped.best_map()
-    true = synthetic.rasterize(house_run.plan, grid.resolution)
+def _precision_recall(run, grid):
+    """Occupied cells within one cell of a true wall (precision), observed true walls mapped (recall)."""
+    true = synthetic.rasterize(run.plan, grid.resolution)
     near_true = binary_dilation(true.occupied_mask(), iterations=1)
     rows, cols = np.nonzero(grid.occupied_mask())
     tr, tc = true.world_to_index(grid.index_to_world(rows, cols))
@@ -62,9 +61,46 @@ def test_map_matches_true_map(house_run, mapped):
     visible_walls = true.occupied_mask() & binary_dilation(seen, iterations=1)
     near_est = binary_dilation(occ_est, iterations=1)
     recall = np.count_nonzero(near_est & visible_walls) / np.count_nonzero(visible_walls)
+    return precision, recall
+
+
+def test_map_matches_true_map_with_the_free_cell_test(house_run):
+    """With the matcher's free-cell test on (``free_cell_check=True``) one run maps the house."""
+    slam = _run(house_run, GMappingParams(particles=20, linearUpdate=0.5, angularUpdate=0.25, free_cell_check=True))
+    precision, recall = _precision_recall(house_run, slam.best_map())
     print(f"precision {precision:.3f} recall {recall:.3f}")
-    assert precision > 0.9
+    assert precision > 0.95
     assert recall > 0.9
+
+
+def test_gaussian_proposal_maps_the_house(house_run):
+    """The paper's improved proposal (``proposal="gaussian"``, a draw from the Gaussian fitted
+    around the match, weighted by its normaliser) end to end: bounded trajectory error where
+    odometry drifts by metres, and the true map."""
+    slam = _run(house_run, GMappingParams(particles=20, linearUpdate=0.5, angularUpdate=0.25, proposal="gaussian"))
+    ts, traj = slam.best_trajectory()
+    err = np.hypot(*(traj[:, :2] - _truth_at(house_run, ts)[:, :2]).T)
+    precision, recall = _precision_recall(house_run, slam.best_map())
+    print(f"max {err.max():.3f} mean {err.mean():.3f} precision {precision:.3f} recall {recall:.3f}")
+    assert err.max() < 0.25 and err.mean() < 0.1
+    assert precision > 0.95 and recall > 0.85  # measured 0.983, 0.894 (seed 0)
+    assert slam.n_fallbacks == 0
+
+
+@pytest.mark.slow
+def test_map_matches_true_map_over_seeds(house_run, mapped):
+    """The default filter (OpenSLAM gmapping's code: matched poses, no free-cell test): four seeds.
+
+    Measured: precision 0.98-1.00 on every seed, recall 0.87-0.95 (the Gaussian proposal with the
+    free-cell test: 0.91-0.95; it costs accuracy on the real logs instead, see
+    ``benchmarks/results/slam.md``).
+    """
+    results = [_precision_recall(house_run, mapped.best_map())]
+    results += [_precision_recall(house_run, _run(house_run, seed=seed).best_map()) for seed in (1, 2, 3)]
+    precision, recall = np.array(results).T
+    print("precision", precision.round(3), "recall", recall.round(3))
+    assert precision.min() > 0.95
+    assert recall.mean() > 0.9
 
 
 def test_loop_closes_without_double_wall(house_run, mapped):
@@ -126,11 +162,23 @@ def test_blank_scans_are_counted_and_do_not_stop_mapping(house_run):
     assert err.max() < 0.25
 
 
+def _mapped_at(slam, particle, t):
+    """The pose at which ``particle`` integrated the scan of time ``t`` into its own map."""
+    ts, path = slam.particle_trajectory(particle)
+    k = int(np.flatnonzero(ts == t)[0])
+    return path[k]
+
+
 def test_match_scan_alone(mapped, house_run):
     scan = house_run.scans[30]
     truth = house_run.true_poses[30]
+    # the particle's map is drawn in its own frame (and updated by later scans): the match finds
+    # the pose where the particle put this scan to within 0.6 cell, from 7 cm and 1.7 deg away
+    own = _mapped_at(mapped, 0, house_run.timestamps[30])
+    assert np.hypot(*(own[:2] - truth[:2])) < 0.15
     pose, score = mapped.match_scan(scan, truth + [0.06, -0.04, 0.03], particle=0)
-    assert np.hypot(*(pose[:2] - truth[:2])) < 0.05 and score > 0
+    assert np.hypot(*(pose[:2] - own[:2])) < 0.03 and abs(pose[2] - own[2]) < 0.01 and score > 0
+    assert np.hypot(*(pose[:2] - truth[:2])) < 0.05  # and the true pose (measured 0.029 m)
     with pytest.raises(InputError, match="no valid readings"):
         mapped.match_scan(LaserScan(scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max,
                                     np.full(scan.n_beams, np.nan)), truth)
@@ -138,6 +186,8 @@ def test_match_scan_alone(mapped, house_run):
         GMapping(GMappingParams(particles=2), seed=0).match_scan(scan, truth)
     with pytest.raises(LimitError):
         mapped.match_scan(scan, truth, particle=PARAMS.particles)
+    with pytest.raises(LimitError, match="particle"):
+        mapped.particle_trajectory(-1)
     with pytest.raises(NonFiniteError):
         mapped.match_scan(scan, [np.nan, 0.0, 0.0])
 
@@ -158,13 +208,18 @@ def test_score_kernel_matches_reference(mapped, house_run):
     scan = house_run.scans[30]
     bcos, bsin, ranges = slam._beams(scan)
     pose = house_run.true_poses[30] + [0.02, -0.01, 0.01]
-    got = gk.score_pose(slam.table, slam.tile_counts, slam.tile_means, 0, slam.origin[0], slam.origin[1], 0.05,
-                        pose[0], pose[1], pose[2], slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0)
-    counts, means, origin = slam.particle_map(0)
-    want = gk.score_pose_reference(counts[None], means[None], 0, origin[0], origin[1], 0.05, pose,
-                                   slam.laser_offset, scan.angles(), ranges, 80.0, 0.05, 0.075, 1)
-    assert got[2] == want[2] and got[2] > 50
-    np.testing.assert_allclose(got[:2], want[:2], rtol=1e-9)
+    counts, sums, origin = slam.particle_map(0)
+    matched = {}
+    for free_check in (False, True):
+        got = gk.score_pose(slam.table, slam.tile_counts, slam.tile_sums, 0, slam.origin[0], slam.origin[1], 0.05,
+                            pose[0], pose[1], pose[2], slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0,
+                            free_check)
+        want = gk.score_pose_reference(counts[None], sums[None], 0, origin[0], origin[1], 0.05, pose,
+                                       slam.laser_offset, scan.angles(), ranges, 80.0, 0.05, 0.075, 1, free_check)
+        assert got[2] == want[2] and got[2] > 50
+        np.testing.assert_allclose(got[:2], want[:2], rtol=1e-9)
+        matched[free_check] = got[2]
+    assert matched[True] <= matched[False]  # the free-cell test only removes correspondences
 
 
 def test_motion_model_moments():
@@ -248,6 +303,8 @@ def test_bad_input(house_run):
         GMappingParams(particles="30")
     with pytest.raises(LimitError, match="particles"):
         GMappingParams(particles=2.5)
+    with pytest.raises(LimitError, match=r"kernelSize: expected an integer >= 0, got -1"):
+        GMappingParams(kernelSize=-1)
     with pytest.raises(LimitError, match="kernelSize"):
         GMappingParams(kernelSize=float("nan"))
     with pytest.raises(InputError, match="sigma"):
@@ -319,34 +376,39 @@ def test_register_kernel_matches_reference(house_run):
         resampled = slam.n_resampled
         if not slam.update(odom, scan):
             continue
-        counts_k, means_k, origin = slam.particle_map(1)
+        counts_k, sums_k, origin = slam.particle_map(1)
         same_geometry = prev is not None and prev[0].shape == counts_k.shape and np.array_equal(prev[2], origin)
         if same_geometry and slam.n_resampled == resampled:  # else the map before this scan is another one
-            counts, means = prev[0].copy(), prev[1].copy()
+            counts, sums = prev[0].copy(), prev[1].copy()
             _, _, ranges = slam._beams(scan)
-            gk.register_scan_reference(counts, means, origin[0], origin[1], 0.05, slam.poses[1], slam.laser_offset,
+            gk.register_scan_reference(counts, sums, origin[0], origin[1], 0.05, slam.poses[1], slam.laser_offset,
                                        scan.angles(), ranges, 80.0)
             assert np.array_equal(counts, counts_k)
-            assert np.abs(means.astype(int) - means_k.astype(int)).max() <= 1  # rounding of the running mean
+            assert np.array_equal(sums, sums_k)
             compared += 1
-        prev = (counts_k, means_k, origin)
+        prev = (counts_k, sums_k, origin)
     assert compared >= 3
 
 
-def test_hill_climbing_matches_reference(mapped, house_run):
+@pytest.mark.parametrize("free_check", [False, True])
+def test_hill_climbing_matches_reference(mapped, house_run, free_check):
     slam = mapped
     scan = house_run.scans[30]
     bcos, bsin, ranges = slam._beams(scan)
     start = house_run.true_poses[30] + [0.06, -0.04, 0.03]
-    x, y, t, s = gk.optimize_pose(slam.table, slam.tile_counts, slam.tile_means, 0, slam.origin[0], slam.origin[1],
+    x, y, t, s = gk.optimize_pose(slam.table, slam.tile_counts, slam.tile_sums, 0, slam.origin[0], slam.origin[1],
                                   0.05, start[0], start[1], start[2], slam.laser_offset, bcos, bsin, ranges, 80.0,
-                                  0.05, 0.075, 1, 0, 0.05, 0.05, 5)
-    counts, means, origin = slam.particle_map(0)
-    pose, best = gk.optimize_pose_reference(counts[None], means[None], 0, origin[0], origin[1], 0.05, start,
-                                            slam.laser_offset, scan.angles(), ranges, 80.0, 0.05, 0.075, 1, 0.05, 0.05, 5)
+                                  0.05, 0.075, 1, 0, free_check, 0.05, 0.05, 5)
+    counts, sums, origin = slam.particle_map(0)
+    pose, best = gk.optimize_pose_reference(counts[None], sums[None], 0, origin[0], origin[1], 0.05, start,
+                                            slam.laser_offset, scan.angles(), ranges, 80.0, 0.05, 0.075, 1, free_check,
+                                            0.05, 0.05, 5)
     np.testing.assert_allclose([x, y, t], pose, atol=1e-12)
     assert abs(s - best) < 1e-9
-    assert np.hypot(x - house_run.true_poses[30, 0], y - house_run.true_poses[30, 1]) < 0.05  # it found the pose
+    if free_check == slam.params.free_cell_check:  # the matcher that built this map
+        own = _mapped_at(slam, 0, house_run.timestamps[30])  # where particle 0 mapped this scan
+        assert np.hypot(x - own[0], y - own[1]) < 0.03  # it found the pose (within 0.6 cell)
+        assert np.hypot(x - house_run.true_poses[30, 0], y - house_run.true_poses[30, 1]) < 0.05  # and the truth
 
 
 def test_match_proposal_takes_the_matched_pose(mapped, house_run):
@@ -357,8 +419,9 @@ def test_match_proposal_takes_the_matched_pose(mapped, house_run):
     bcos, bsin, ranges = slam._beams(scan)
     start = np.tile(house_run.true_poses[30] + [0.06, -0.04, 0.03], (PARAMS.particles, 1))
     prev = start.copy()
-    args = (slam.table, slam.tile_counts, slam.tile_means, slam.origin[0], slam.origin[1], 0.05)
-    tail = (np.zeros(3), np.full(3, 0.1), slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0, 0.05, 0.05, 5,
+    args = (slam.table, slam.tile_counts, slam.tile_sums, slam.origin[0], slam.origin[1], 0.05)
+    tail = (np.zeros(3), np.full(3, 0.1), slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0, False,
+            0.05, 0.05, 5,
             0.01, 0.01, 0.005, 0.005, 0.0)
     out = {}
     for sample in (False, True):
@@ -369,14 +432,45 @@ def test_match_proposal_takes_the_matched_pose(mapped, house_run):
         out[sample] = poses, log_eta
         assert matched.all()
     for p in range(PARAMS.particles):
-        x, y, t, _ = gk.optimize_pose(slam.table, slam.tile_counts, slam.tile_means, p, slam.origin[0], slam.origin[1],
+        x, y, t, _ = gk.optimize_pose(slam.table, slam.tile_counts, slam.tile_sums, p, slam.origin[0], slam.origin[1],
                                       0.05, *start[p], slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0,
-                                      0.05, 0.05, 5)
+                                      False, 0.05, 0.05, 5)
         np.testing.assert_allclose(out[False][0][p], [x, y, t], atol=1e-12)
-        _, l, _ = gk.score_pose(slam.table, slam.tile_counts, slam.tile_means, p, slam.origin[0], slam.origin[1], 0.05,
-                                x, y, t, slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0)
+        _, l, _ = gk.score_pose(slam.table, slam.tile_counts, slam.tile_sums, p, slam.origin[0], slam.origin[1], 0.05,
+                                x, y, t, slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0, False)
         assert out[False][1][p] == l
     moved = np.abs(out[True][0] - out[False][0]).max(axis=0)
     assert 0 < moved[0] < 0.02 and 0 < moved[2] < 0.01  # the Gaussian draw stays close to the match
     with pytest.raises(InputError, match="proposal"):
         GMappingParams(proposal="best")
+    with pytest.raises(InputError, match="free_cell_check"):
+        GMappingParams(free_cell_check="yes")
+
+
+def test_cell_hit_point_is_the_mean_of_all_its_hits():
+    """A cell's hit point is the mean of every hit (GMapping's accumulator), not frozen by its first hits.
+
+    200 beams end in one cell at offsets spread over the cell, the later ones all on one side;
+    the stored hit point must follow all of them (a running mean kept in whole units of
+    delta / 254 stops moving after a few dozen hits).
+    """
+    rng = np.random.default_rng(4)
+    delta = 0.05
+    table = np.full((1, 1, 1), -1, dtype=np.int32)
+    counts = np.zeros((2, gk.TILE, gk.TILE, 2), dtype=np.uint8)
+    sums = np.zeros((2, gk.TILE, gk.TILE, 2), dtype=np.int16)
+    refcnt = np.zeros(2, dtype=np.int32)
+    free = np.array([1, 0], dtype=np.int32)
+    state = np.array([2], dtype=np.int64)
+    pose = np.array([[0.0125, 0.325, 0.0]])  # cell (6, 0) at its centre line; beams along +x end in cell (6, 10)
+    offsets = np.concatenate([rng.uniform(-0.02, 0.02, 60), rng.uniform(0.005, 0.02, 140)])
+    for off in offsets:
+        r = (10.5 * delta + off) - pose[0, 0]
+        assert gk.register_scans(table, counts, sums, refcnt, free, state, 0, 0.0, 0.0, delta, pose, np.zeros(3),
+                                 np.ones(1), np.zeros(1), np.array([r]), 80.0) == -1
+    t = table[0, 0, 0]
+    assert counts[t, 6, 10, 0] == counts[t, 6, 10, 1] == offsets.size
+    quantized = np.clip(np.round(offsets / delta * gk.MEAN_SCALE), -127, 127)
+    assert sums[t, 6, 10, 0] == quantized.sum() and sums[t, 6, 10, 1] == 0
+    mean = sums[t, 6, 10, 0] / counts[t, 6, 10, 0] * delta / gk.MEAN_SCALE
+    assert abs(mean - offsets.mean()) < 1e-4
