@@ -36,9 +36,9 @@ Matching
     chooses between the two.
 
 Twins
-    ``score_pose_reference``, ``optimize_pose_reference`` and ``register_scan_reference`` are plain
-    numpy / Python versions on dense maps (:meth:`GMapping.particle_map`) that the tests compare
-    the kernels with.
+    ``score_pose_reference``, ``optimize_pose_reference``, ``gaussian_proposal_reference`` and
+    ``register_scan_reference`` are plain numpy / Python versions on dense maps
+    (:meth:`GMapping.particle_map`) that the tests compare the kernels with.
 """
 
 from __future__ import annotations
@@ -590,6 +590,37 @@ def optimize_pose_reference(counts, sums, p, ox, oy, delta, pose, laser, angles,
         current = best_local
         if not (cur > best or refinement < iterations):
             return current, best
+
+
+def gaussian_proposal_reference(counts, sums, p, ox, oy, delta, match, prev, odo_delta, motion_std, laser, angles,
+                                ranges, usable, sigma, lsigma, kernel, free_check, llrange, llstep, larange, lastep, z):
+    """numpy twin of the Gaussian step of :func:`improved_proposal` for one particle, from its match.
+
+    Returns (the drawn pose (3,) for the standard normal ``z`` (3,), ``log eta``).
+    """
+    nx = int(math.floor(llrange / llstep + 1e-9))
+    nt = int(math.floor(larange / lastep + 1e-9))
+    offs = np.array([(i * llstep, j * llstep, t * lastep) for i in range(-nx, nx + 1) for j in range(-nx, nx + 1)
+                     for t in range(-nt, nt + 1)])
+    terms = np.empty(len(offs))
+    c, s = math.cos(prev[2]), math.sin(prev[2])
+    for k, off in enumerate(offs):
+        q = np.asarray(match, dtype=float) + off
+        l = score_pose_reference(counts, sums, p, ox, oy, delta, q, laser, angles, ranges, usable, sigma, lsigma,
+                                 kernel, free_check)[1]
+        d = q[:2] - prev[:2]
+        local = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], _wrap(q[2] - prev[2])])
+        e = (local - odo_delta) / motion_std
+        e[2] = _wrap(local[2] - odo_delta[2]) / motion_std[2]
+        terms[k] = l - 0.5 * float(e @ e)
+    top = terms.max()
+    w = np.exp(terms - top)
+    mean = (w[:, None] * offs).sum(axis=0) / w.sum()
+    dev = offs - mean
+    cov = (w[:, None, None] * dev[:, :, None] * dev[:, None, :]).sum(axis=0) / w.sum() + np.diag([1e-10, 1e-10, 1e-12])
+    pose = np.asarray(match, dtype=float) + mean + np.linalg.cholesky(cov) @ np.asarray(z, dtype=float)
+    pose[2] = _wrap(pose[2])
+    return pose, float(top + math.log(w.sum()))
 
 
 def register_scan_reference(counts, sums, ox, oy, delta, pose, laser, angles, ranges, usable):

@@ -411,6 +411,36 @@ def test_hill_climbing_matches_reference(mapped, house_run, free_check):
         assert np.hypot(x - house_run.true_poses[30, 0], y - house_run.true_poses[30, 1]) < 0.05  # and the truth
 
 
+def test_gaussian_proposal_kernel_matches_reference(mapped, house_run):
+    """The Gaussian fitted around each match (mean, covariance, draw) and its normaliser eta."""
+    slam = mapped
+    scan = house_run.scans[30]
+    bcos, bsin, ranges = slam._beams(scan)
+    P = PARAMS.particles
+    rng = np.random.default_rng(3)
+    start = house_run.true_poses[30] + rng.normal(0.0, [0.03, 0.03, 0.01], (P, 3))
+    prev = start - [0.4, 0.1, 0.05]
+    odo_delta, motion_std = np.array([0.4, 0.05, 0.05]), np.array([0.05, 0.05, 0.03])
+    noise = rng.standard_normal((P, 3))
+    poses = start.copy()
+    log_eta, scores, matched = np.empty(P), np.empty(P), np.empty(P, np.int64)
+    gk.improved_proposal(slam.table, slam.tile_counts, slam.tile_sums, slam.origin[0], slam.origin[1], 0.05, poses,
+                         prev, odo_delta, motion_std, slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0,
+                         False, 0.05, 0.05, 5, 0.01, 0.01, 0.005, 0.005, 0.0, True, noise, log_eta, scores, matched)
+    assert matched.all()
+    for p in range(0, P, 4):
+        x, y, t, _ = gk.optimize_pose(slam.table, slam.tile_counts, slam.tile_sums, p, slam.origin[0], slam.origin[1],
+                                      0.05, *start[p], slam.laser_offset, bcos, bsin, ranges, 80.0, 0.05, 0.075, 1, 0,
+                                      False, 0.05, 0.05, 5)
+        counts, sums, origin = slam.particle_map(p)
+        want, eta = gk.gaussian_proposal_reference(counts[None], sums[None], 0, origin[0], origin[1], 0.05, (x, y, t),
+                                                   prev[p], odo_delta, motion_std, slam.laser_offset, scan.angles(),
+                                                   ranges, 80.0, 0.05, 0.075, 1, False, 0.01, 0.01, 0.005, 0.005,
+                                                   noise[p])
+        np.testing.assert_allclose(poses[p], want, atol=1e-9)
+        assert abs(log_eta[p] - eta) < 1e-7 * max(1.0, abs(eta))
+
+
 def test_match_proposal_takes_the_matched_pose(mapped, house_run):
     # proposal="match" (OpenSLAM gmapping's scanMatch): the new pose is the hill-climbing result and
     # the weight factor is the observation log-likelihood there; "gaussian" draws near it
