@@ -889,17 +889,13 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
     sigma = 1.4826 * np.median(np.abs(z_band - np.median(z_band)))
     tol = min(params.top_tolerance, max(3.0 * sigma, 5e-4))
     top = np.abs(zw - np.median(z_band)) <= tol
-    xy_mm = xy_all[top].astype(np.float32)
     z_face = float(np.median(zw[top]))
-    # the centre is the area centroid of the convex hull of the face points: every boundary point
-    # takes part (the rectangle's centre depends on four extreme samples only)
-    hull = cv2.convexHull(xy_mm)
-    rect = cv2.minAreaRect(hull)  # the same rectangle as of all the points, faster
-    (w, h) = rect[1]
-    # the centre is the area centroid of the top face's pixels where their rays meet its plane
-    # (:func:`_face_centre`): the part's bright pixels (the side faces are shaded darker) at the
+    # the top face's pixels: the part's bright pixels (the side faces are shaded darker) at the
     # face's height or without depth (the dropouts at its edges), with the corner pixels the
-    # opening took off
+    # opening took off; their centroid on the face's plane is the centre (:func:`_face_centre`).
+    # Size and yaw: the rectangle of the points where the rays of the bright pixels of the height
+    # band meet that plane: the rays, not the depth, so that depth noise (which moves a point
+    # along its ray) does not widen the face
     f_rows, f_cols = rows, cols
     if trim_crop is not None:
         own = np.zeros(trim_crop.shape, np.uint8)
@@ -908,8 +904,13 @@ def _measure(color, rows, cols, depth, camera, T_world_camera, surround_z, image
         f_rows, f_cols = np.concatenate([rows, extra_r + r0]), np.concatenate([cols, extra_c + c0])
     band = np.zeros(f_rows.size, bool)
     band[np.flatnonzero(valid)[top]] = True
-    cx, cy = _face_centre(f_rows, f_cols, v_crop[f_rows - r0, f_cols - c0], zw_crop[f_rows - r0, f_cols - c0], band,
-                          z_face, params, camera, T_world_camera)
+    f_v, f_zw = v_crop[f_rows - r0, f_cols - c0], zw_crop[f_rows - r0, f_cols - c0]
+    cx, cy = _face_centre(f_rows, f_cols, f_v, f_zw, band, z_face, params, camera, T_world_camera)
+    xy_mm = _face_plane_points(f_rows, f_cols, f_v, f_zw, band, z_face, params, camera, T_world_camera)
+    if xy_mm.shape[0] < 3:  # no face pixel passed: the points of the height band
+        xy_mm = xy_all[top].astype(np.float32)
+    rect = cv2.minAreaRect(cv2.convexHull(xy_mm))  # hull first: the same rectangle, faster
+    (w, h) = rect[1]
     corners = cv2.boxPoints(rect)
     e1 = corners[1] - corners[0]
     e2 = corners[2] - corners[1]
@@ -969,6 +970,20 @@ def _face_centre(rows, cols, v, zw, band, z_face, params: DetectionParams, camer
         x, y = _face_centre_any(rows[band], cols[band], v[band], zw[band], band[band], z_face, np.inf, 0.0, camera,
                                 T_world_camera)
     return 1000.0 * x, 1000.0 * y
+
+
+def _face_plane_points(rows, cols, v, zw, band, z_face, params: DetectionParams, camera: PinholeCamera,
+                       T_world_camera: np.ndarray) -> np.ndarray:
+    """World x-y (mm, float32 (M, 2)) where the rays of the top face's bright pixels in the height
+    ``band`` (the tight band: a lower face a few mm down stays out, so that the outline test of
+    :func:`_measure` still sees it) meet the face's plane ``z = z_face``."""
+    vb = np.sort(v[band])
+    v_min = params.face_brightness * float(vb[(vb.size + 1) // 2 - 1]) if vb.size else 0.0
+    face = band & (v >= v_min)
+    d = camera.normalized_rays(cols[face].astype(np.float64), rows[face].astype(np.float64)) @ T_world_camera[:3, :3].T
+    eye = T_world_camera[:3, 3]
+    s = (z_face - eye[2]) / d[:, 2]
+    return (1000.0 * (eye[:2] + s[:, None] * d[:, :2])).astype(np.float32)
 
 
 def _face_centre_any(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera):
