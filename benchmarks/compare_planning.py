@@ -2,12 +2,15 @@
 RRTConnect with a python-fcl validity checker, on the same problems, scene and motion resolution.
 
 1. MotionBenchMaker (``$ROBOKIT_DATA/mbm``): the UR5 + Robotiq from its URDF (STL meshes) and SRDF,
-   4 scenes; per scene success, median / p95 planning time (raw and smoothed), path length and an
-   exact FCL re-check of every returned path at 0.005 rad (a path that touches is a failure).
+   4 scenes; per scene success, median / p95 times (RRT-Connect over the spheres alone, plan()
+   before smoothing, the whole plan() with smoothing, timing and the exact verification), path
+   length and an exact re-check of every returned path and trajectory at 0.005 rad by fresh
+   checkers (python-fcl on every pair the unpadded enclosing spheres cannot clear; a path that
+   touches is a failure). OMPL's times: ``solve()``, and ``solve()`` + ``simplifySolution()``.
 2. The pick-and-place table scene of SCENARIO.md with the UR10e + Robotiq (robokit's URDF) and an
    obstacle between the pick and the place posture.
 
-Run:  cd /work/main && /work/venv/bin/python benchmarks/compare_planning.py [--problems 30] [--ompl-limit 2]
+Run:  cd /work/main && /work/venv/bin/python benchmarks/compare_planning.py [--problems 100] [--ompl-problems 10] [--ompl-limit 2]
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from robokit.planning import (
 )
 from robokit.planning.mbm import MBM_SCENES, load_mbm_problems, load_mbm_robot
 from robokit.planning.space import JointSpace
+from robokit.planning.spheres import exact_collisions
 from robokit.spatial import wrap_angle
 
 RES = 1.0 / 32.0  # joint step of the motion check, rad (Euclidean), both planners
@@ -37,38 +41,58 @@ RECHECK = 0.005  # joint step of the independent exact re-check, rad
 
 
 # ---------------------------------------------------------------------------------------------
-def recheck_path(exact, space, path):
-    """Exact FCL check of the polyline at RECHECK: True when free."""
-    return exact.path_in_collision(path, resolution=RECHECK) is None
+def recheck_states(recheck, Q):
+    """Exact check of the states Q (N, n): True when every one is free.
+
+    ``recheck`` = (a fresh SphereChecker, a fresh CollisionChecker) of the problem, independent of
+    the planner's: python-fcl decides every pair that the unpadded enclosing spheres cannot clear
+    (:func:`robokit.planning.spheres.exact_collisions`, the same answer as ``in_collision`` state by
+    state, which tests/planning/test_spheres.py asserts, at a third of its cost).
+    """
+    fast, exact = recheck
+    return len(exact_collisions(fast, exact, Q, cap=1)) == 0
 
 
-def recheck_trajectory(exact, space, traj, vmax):
+def recheck_path(recheck, space, path):
+    """Exact check of the polyline at RECHECK rad: True when free."""
+    return recheck_states(recheck, space.discretize_path(path, RECHECK))
+
+
+def recheck_trajectory(recheck, traj, vmax):
     k = max(2, int(np.ceil(traj.duration * float(np.linalg.norm(vmax)) / RECHECK)) + 1)
-    Q = traj.sample(np.linspace(0.0, traj.duration, k))[0]
-    return recheck_path(exact, space, Q)
+    return recheck_states(recheck, traj.sample(np.linspace(0.0, traj.duration, k))[0])
 
 
-def run_robokit(robot, model, problem, params, time_limit=1.0, seed=0, recheck=True):
-    exact = CollisionChecker(robot, problem.scene)
-    fast = SphereChecker(robot, problem.scene, model=model, joint_resolution=params.joint_resolution,
-                         point_resolution=params.point_resolution)
+def fresh_recheck(robot, scene, model):
+    return (SphereChecker(robot, scene, model=model, point_resolution=0.0), CollisionChecker(robot, scene))
+
+
+def run_robokit(robot, model, problem, params, time_limit=1.0, seed=0, recheck=None, checkers=None):
+    """One plan() call. Times (s): ``t_rrt`` RRT-Connect over the spheres (stats["time_plan"]),
+    ``t_plan`` everything before smoothing (exact start/goal checks, escapes, RRT), ``t_smooth``,
+    ``t_verify`` the exact verification, ``t_total`` the whole call after the checkers' set-up."""
+    if checkers is None:
+        checkers = (SphereChecker(robot, problem.scene, model=model, joint_resolution=params.joint_resolution,
+                                  point_resolution=params.point_resolution), CollisionChecker(robot, problem.scene))
+    fast, exact = checkers
     result = plan(robot, problem.scene, problem.start, problem.goals, seed=seed, time_limit=time_limit,
                   params=params, sphere_checker=fast, exact_checker=exact)
     s = result.stats
-    t_plan = s["time_total"] - s.get("time_setup", 0.0) - s["time_verify"] - s["time_smooth"]
-    out = dict(success=result.success, t_plan=t_plan, t_smooth=s["time_smooth"], t_verify=s["time_verify"],
-               length=s.get("length", np.nan), message=result.message, path=result.path, result=result)
-    if result.success and recheck:
+    t_total = s["time_total"] - s.get("time_setup", 0.0)
+    t_plan = t_total - s["time_verify"] - s["time_smooth"]
+    out = dict(success=result.success, t_rrt=s["time_plan"], t_plan=t_plan, t_smooth=s["time_smooth"], t_verify=s["time_verify"],
+               t_total=t_total, t_plan_smooth=t_plan + s["time_smooth"], length=s.get("length", np.nan), message=result.message,
+               path=result.path, result=result)
+    if result.success and recheck is not None:
         space = JointSpace.of(robot)
-        checker = CollisionChecker(robot, problem.scene)  # a fresh, independent checker
-        ok = recheck_path(checker, space, result.path)
+        ok = recheck_path(recheck, space, result.path)
         if result.trajectory is not None:
-            ok = ok and recheck_trajectory(checker, space, result.trajectory, robot.velocity_limits)
+            ok = ok and recheck_trajectory(recheck, result.trajectory, robot.velocity_limits)
         out["recheck_ok"] = ok
     return out
 
 
-def run_ompl(robot, problem, time_limit=2.0, simplify=False):
+def run_ompl(robot, problem, time_limit=2.0, simplify=False, recheck=None):
     from ompl import base as ob
     from ompl import geometric as og
 
@@ -110,7 +134,7 @@ def run_ompl(robot, problem, time_limit=2.0, simplify=False):
     ss.setPlanner(og.RRTConnect(si))
     ss.setup()
     t = time.perf_counter()
-    status = ss.solve(time_limit)
+    ss.solve(time_limit)
     t_plan = time.perf_counter() - t
     solved = ss.haveExactSolutionPath()
     out = dict(success=bool(solved), t_plan=t_plan, checks=calls[0], t_checks=calls[1])
@@ -121,7 +145,7 @@ def run_ompl(robot, problem, time_limit=2.0, simplify=False):
 
         raw = path_array()
         jspace = JointSpace.of(robot)
-        checker = CollisionChecker(robot, problem.scene)
+        checker = recheck if recheck is not None else fresh_recheck(robot, problem.scene, None)
         out["recheck_ok"] = recheck_path(checker, jspace, raw)
         out["length"] = jspace.path_length(raw)
         if simplify:
@@ -133,19 +157,24 @@ def run_ompl(robot, problem, time_limit=2.0, simplify=False):
     return out
 
 
-def stats_line(name, runs, key="t_plan"):
+def stats_line(name, runs, keys=("t_plan",)):
+    """Solved count, median and p95 of each time column over the solved runs, path length, re-check."""
     ok = [r for r in runs if r["success"]]
-    times = np.array([r[key] for r in ok]) if ok else np.array([np.nan])
+    cols = {}
+    for key in keys:
+        times = np.array([r[key] for r in ok]) if ok else np.array([np.nan])
+        cols[key] = (np.median(times), np.percentile(times, 95))
     rechecked = [r for r in ok if "recheck_ok" in r]
     bad = sum(not r["recheck_ok"] for r in rechecked)
     length = np.nanmedian([r.get("length", np.nan) for r in ok]) if ok else np.nan
-    return dict(name=name, solved=len(ok), total=len(runs), median=np.median(times), p95=np.percentile(times, 95),
-                length=length, bad=bad, rechecked=len(rechecked))
+    within = sum(r["success"] and r.get("t_plan", 0.0) <= 1.0 for r in runs)
+    return dict(name=name, solved=len(ok), total=len(runs), cols=cols, keys=keys, median=cols[keys[0]][0], p95=cols[keys[0]][1],
+                length=length, bad=bad, rechecked=len(rechecked), within=within)
 
 
 def fmt(row):
-    return (f"| {row['name']} | {row['solved']}/{row['total']} | {row['median'] * 1e3:.2f} | {row['p95'] * 1e3:.2f} | "
-            f"{row['length']:.2f} | {row['bad']}/{row['rechecked']} |")
+    times = " | ".join(f"{row['cols'][k][0] * 1e3:.2f} / {row['cols'][k][1] * 1e3:.2f}" for k in row["keys"])
+    return f"| {row['name']} | {row['solved']}/{row['total']} | {times} | {row['length']:.2f} | {row['bad']}/{row['rechecked']} |"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -240,6 +269,8 @@ def main(argv=None):
     ap.add_argument("--ompl-problems", type=int, default=10)
     ap.add_argument("--ompl-limit", type=float, default=2.0)
     ap.add_argument("--scenes", default=",".join(MBM_SCENES))
+    ap.add_argument("--recheck-guaranteed", action="store_true", help="also re-check the 1 cm point-bound paths")
+    ap.add_argument("--skip-table", action="store_true", help="skip the UR10e table scene")
     ap.add_argument("--png", default=os.path.join(os.path.dirname(__file__), "results", "planning_mbm.png"))
     args = ap.parse_args(argv)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {sys.version.split()[0]}")
@@ -253,20 +284,34 @@ def main(argv=None):
     # warm-up: compile / load the kernels and build the pair tables outside the timings
     p0 = load_mbm_problems(MBM_SCENES[0])[0]
     run_robokit(robot, model, p0, same_res)
+    run_robokit(robot, model, p0, smoothed)
     rows = []
     pictures = []
+    raw_keys = ("t_rrt", "t_plan", "t_total")
+    print("\ncolumns: median / p95 ms of RRT-Connect over the spheres | plan() before smoothing (exact start/goal checks, "
+          "escapes, RRT) | whole plan() incl. smoothing, timing and exact verification")
     for name in [s for s in args.scenes.split(",") if s]:  # --scenes "": the UR10e table scene only
-        problems = [p for p in load_mbm_problems(name) if p.valid]
-        rk = [run_robokit(robot, model, p, same_res) for p in problems[: args.problems]]
-        rk_g = [run_robokit(robot, model, p, guaranteed, recheck=False) for p in problems[: args.problems]]
-        rk_s = [run_robokit(robot, model, p, smoothed) for p in problems[: args.problems]]
-        om = [run_ompl(robot, p, args.ompl_limit, simplify=True) for p in problems[: args.ompl_problems]]
-        r1 = stats_line(f"{name}: robokit raw (1/32 rad)", rk)
-        r2 = stats_line(f"{name}: robokit raw, 1 cm point bound", rk_g)
-        for r in rk_s:
-            r["t_total_s"] = r["t_plan"] + r["t_smooth"]
-        r3 = stats_line(f"{name}: robokit + shortcut + time-optimal", rk_s, key="t_total_s")
-        r4 = stats_line(f"{name}: OMPL RRTConnect + python-fcl", om)
+        problems = [p for p in load_mbm_problems(name) if p.valid][: args.problems]
+        rk, rk_g, rk_s, om = [], [], [], []
+        t_scene = time.perf_counter()
+        for k, p in enumerate(problems):
+            recheck = fresh_recheck(robot, p.scene, model)  # independent of the planner's checkers
+            exact = CollisionChecker(robot, p.scene)
+            fast0 = SphereChecker(robot, p.scene, model=model, point_resolution=0.0)
+            fast1 = SphereChecker(robot, p.scene, model=model, point_resolution=guaranteed.point_resolution)
+            rk.append(run_robokit(robot, model, p, same_res, recheck=recheck, checkers=(fast0, exact)))
+            rk_g.append(run_robokit(robot, model, p, guaranteed, recheck=recheck if args.recheck_guaranteed else None, checkers=(fast1, exact)))
+            rk_s.append(run_robokit(robot, model, p, smoothed, recheck=recheck, checkers=(fast0, exact)))
+            if k < args.ompl_problems:
+                om.append(run_ompl(robot, p, args.ompl_limit, simplify=True, recheck=recheck))
+            if (k + 1) % 10 == 0:
+                print(f"   {name}: {k + 1}/{len(problems)} problems, {time.perf_counter() - t_scene:.0f} s", flush=True)
+        r1 = stats_line(f"{name}: robokit raw (1/32 rad)", rk, raw_keys)
+        r2 = stats_line(f"{name}: robokit raw, 1 cm point bound", rk_g, raw_keys)
+        r3 = stats_line(f"{name}: robokit + shortcut + time-optimal", rk_s, ("t_rrt", "t_plan_smooth", "t_total"))
+        for r in om:
+            r["t_total"] = r["t_plan"] + r.get("t_simplify", 0.0)
+        r4 = stats_line(f"{name}: OMPL RRTConnect + python-fcl ({args.ompl_limit:g} s)", om, ("t_plan", "t_plan", "t_total"))
         bad_simpl = sum(not r.get("recheck_simplified_ok", True) for r in om if r["success"])
         rows += [r1, r2, r3, r4]
         verify = np.median([r["t_verify"] for r in rk if r["success"]]) if any(r["success"] for r in rk) else np.nan
@@ -274,11 +319,18 @@ def main(argv=None):
         print(f"\n== {name} ==")
         for r in (r1, r2, r3, r4):
             print(fmt(r))
+        print(f"   solved within 1 s (plan() before smoothing): raw {r1['within']}/{r1['total']}, 1 cm {r2['within']}/{r2['total']}, "
+              f"smoothed {r3['within']}/{r3['total']}")
         print(f"   robokit exact verification inside plan(): median {verify * 1e3:.1f} ms; "
-              f"OMPL: {np.median(checks) * 1e6:.0f} us per validity check; simplified paths touching on re-check: {bad_simpl}")
-        if np.isfinite(r4["median"]) and np.isfinite(r1["median"]):
-            print(f"   OMPL / robokit median planning time: {r4['median'] / r1['median']:.1f}x (same 1/32 rad motion resolution)")
-        fails = {r["message"][:90] for r in rk if not r["success"]}
+              f"OMPL: {np.median(checks) * 1e6:.0f} us per validity check; OMPL simplified paths touching on re-check: {bad_simpl}")
+        if om and np.isfinite(r4["median"]) and np.isfinite(r1["median"]):
+            rk_same = [r for r, o in zip(rk, om) if r["success"] and o["success"]]
+            om_same = [o for r, o in zip(rk, om) if r["success"] and o["success"]]
+            if rk_same:
+                print(f"   OMPL / robokit median planning time on the {len(rk_same)} problems both solved: "
+                      f"{np.median([o['t_plan'] for o in om_same]) / np.median([r['t_plan'] for r in rk_same]):.1f}x "
+                      f"(plan() before smoothing), {np.median([o['t_plan'] for o in om_same]) / np.median([r['t_rrt'] for r in rk_same]):.1f}x (RRT only)")
+        fails = {r["message"][:90] for r in rk + rk_g + rk_s if not r["success"]}
         if fails:
             print("   robokit failures:", fails)
         best = next((r for r in rk_s if r["success"]), None)
@@ -289,6 +341,9 @@ def main(argv=None):
         print(f"\npicture: {args.png}")
 
     # -- 2. the pick-and-place table scene with the UR10e --------------------------------------
+    if args.skip_table:
+        print_rows(rows)
+        return 0
     from robokit.models import load_urdf, ur10e_urdf_path
     from robokit.models.urdf import ur10e_srdf_path
 
@@ -308,24 +363,32 @@ def main(argv=None):
     prob.scene, prob.start, prob.goals = scene, q_pick, q_place[None]
     model10 = SphereModel.from_robot(ur10e)
     run_robokit(ur10e, model10, prob, same_res)
-    rk = [run_robokit(ur10e, model10, prob, same_res, seed=s) for s in range(args.problems)]
-    rk_s = [run_robokit(ur10e, model10, prob, smoothed, seed=s) for s in range(args.problems)]
-    for r in rk_s:
-        r["t_total_s"] = r["t_plan"] + r["t_smooth"]
-    om = [run_ompl(ur10e, prob, args.ompl_limit, simplify=True) for _ in range(args.ompl_problems)]
-    r1 = stats_line("table: robokit raw (1/32 rad)", rk)
-    r3 = stats_line("table: robokit + shortcut + time-optimal", rk_s, key="t_total_s")
-    r4 = stats_line("table: OMPL RRTConnect + python-fcl", om)
+    recheck = fresh_recheck(ur10e, scene, model10)
+    checkers = (SphereChecker(ur10e, scene, model=model10, point_resolution=0.0), CollisionChecker(ur10e, scene))
+    n_table = min(args.problems, 20)
+    rk = [run_robokit(ur10e, model10, prob, same_res, seed=s, recheck=recheck, checkers=checkers) for s in range(n_table)]
+    rk_s = [run_robokit(ur10e, model10, prob, smoothed, seed=s, recheck=recheck, checkers=checkers) for s in range(n_table)]
+    om = [run_ompl(ur10e, prob, args.ompl_limit, simplify=True, recheck=recheck) for _ in range(min(args.ompl_problems, 10))]
+    for r in om:
+        r["t_total"] = r["t_plan"] + r.get("t_simplify", 0.0)
+    r1 = stats_line("table: robokit raw (1/32 rad)", rk, ("t_rrt", "t_plan", "t_total"))
+    r3 = stats_line("table: robokit + shortcut + time-optimal", rk_s, ("t_rrt", "t_plan_smooth", "t_total"))
+    r4 = stats_line(f"table: OMPL RRTConnect + python-fcl ({args.ompl_limit:g} s)", om, ("t_plan", "t_plan", "t_total"))
     for r in (r1, r3, r4):
         print(fmt(r))
     if np.isfinite(r4["median"]) and np.isfinite(r1["median"]):
-        print(f"   OMPL / robokit median planning time: {r4['median'] / r1['median']:.1f}x")
+        print(f"   OMPL / robokit median planning time: {r4['median'] / r1['cols']['t_plan'][0]:.1f}x")
     rows += [r1, r3, r4]
-    print("\n| run | solved | median ms | p95 ms | path length rad | touching on 0.005 rad re-check |")
-    print("|---|---|---|---|---|---|")
+    print_rows(rows)
+    return 0
+
+
+def print_rows(rows):
+    print("\n| run | solved | RRT ms (median / p95) | plan() before smoothing ms | whole plan() ms | path length rad | "
+          "touching on 0.005 rad re-check |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         print(fmt(r))
-    return 0
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "JointSpace": "space",
         "SphereChecker": "spheres",
         "SphereModel": "spheres",
+        "exact_collisions": "spheres",
         "rrt_connect": "rrt",
         "RRTParams": "rrt",
         "AllowedCollisionMatrix": "acm",

@@ -8,13 +8,16 @@ The data is passed as two tuples of arrays built by :class:`robokit.planning.sph
              grp_start (G + 1,) int64 sphere ranges, self_pairs (P, 2) int64 group pairs,
              wraps (n,) bool, lever (n,) m (largest distance of any sphere point from joint i),
              tables (P, G, G) bool: link pairs decided by a joint-space table instead of spheres,
-             blocked cells True; tmeta (P, 6): joint index j1, j2 (-1: unused), lo1, step1, lo2, step2)
+             blocked cells True; tmeta (P, 6): joint index j1, j2 (-1: unused), lo1, step1, lo2, step2,
+             fsph (n+1, 4) bounding sphere of everything on each chain frame, in that frame,
+             fgroups (G,) group indices sorted by frame, fg_start (n+2,) their ranges per frame)
 ``env``   = (boxes (B, 15): centre, R row-major, half extents; spheres (K, 4): centre, radius;
              cylinders (C, 8): centre, unit axis, radius, half length;
              capsules (D, 7): end point a, end point b, radius;
              cballs (E, n + 1): forbidden balls in joint space, centre (n,) and radius (rad),
              placed by the planner around states the exact check rejected)
-``work``  = (R (n+1, 3, 3), p (n+1, 3), centres (S, 3), group centres (G, 3), q (n,), q (n,))
+``work``  = (R (n+1, 3, 3), p (n+1, 3), centres (S, 3), group centres (G, 3), q (n,), q (n,),
+             placed (G,) bool: which groups' sphere centres are up to date)
 
 Small helpers are inlined (``inline="always"``): a call that passes arrays costs reference
 counting on every argument, which dominated the check before.
@@ -184,6 +187,17 @@ def sphere_hits_env(cx, cy, cz, r, boxes, spheres, cylinders, capsules):
     return False
 
 
+@jit(inline="always")
+def _sphere_hits_obstacle(cx, cy, cz, r, kind, i, boxes, spheres, cylinders, capsules):
+    if kind == 0:
+        return sphere_hits_box(cx, cy, cz, r, boxes, i)
+    if kind == 1:
+        return sphere_hits_sphere(cx, cy, cz, r, spheres, i)
+    if kind == 2:
+        return sphere_hits_cylinder(cx, cy, cz, r, cylinders, i)
+    return sphere_hits_capsule(cx, cy, cz, r, capsules, i)
+
+
 # --------------------------------------------------------------------------------------------
 # one configuration, one segment
 # --------------------------------------------------------------------------------------------
@@ -204,12 +218,26 @@ def table_blocked(q, tables, tmeta, t):
     return tables[t, i1, i2]
 
 
+@jit(inline="always")
+def _place_group(g, grp_start, sph, sph_frame, R, p, cen):
+    for s in range(grp_start[g], grp_start[g + 1]):
+        f = sph_frame[s]
+        for i in range(3):
+            cen[s, i] = p[f, i] + R[f, i, 0] * sph[s, 0] + R[f, i, 1] * sph[s, 1] + R[f, i, 2] * sph[s, 2]
+
+
 @jit
 def config_free(q, robot, env, pad, work):
-    """True when no padded sphere touches the environment and no self pair of groups overlaps."""
-    R_fixed, p_fixed, axes, prismatic, sph, sph_frame, grp, grp_frame, grp_start, self_pairs, wraps, lever, tables, tmeta = robot
+    """True when no padded sphere touches the environment and no self pair of groups overlaps.
+
+    Three levels of spheres, coarse to fine, each tested only where the level above touches: one
+    bounding sphere per chain frame (everything that rides on it), one per group (link), then the
+    link's spheres; a group's spheres are placed in the world only when a test needs them.
+    """
+    (R_fixed, p_fixed, axes, prismatic, sph, sph_frame, grp, grp_frame, grp_start, self_pairs, wraps, lever, tables, tmeta,
+     fsph, fgroups, fg_start) = robot
     boxes, spheres, cylinders, capsules, cballs = env
-    R, p, cen, gcen, qa, qb = work
+    R, p, cen, gcen, qa, qb, placed = work
     for t in range(tables.shape[0]):
         if table_blocked(q, tables, tmeta, t):
             return False
@@ -229,21 +257,59 @@ def config_free(q, robot, env, pad, work):
         f = grp_frame[g]
         for i in range(3):
             gcen[g, i] = p[f, i] + R[f, i, 0] * grp[g, 0] + R[f, i, 1] * grp[g, 1] + R[f, i, 2] * grp[g, 2]
-    # robot against the world, group first, then its spheres
-    for g in range(n_groups):
-        if not sphere_hits_env(gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad, boxes, spheres, cylinders, capsules):
-            # still place the spheres: the self-collision test below needs them
-            for s in range(grp_start[g], grp_start[g + 1]):
-                f = sph_frame[s]
-                for i in range(3):
-                    cen[s, i] = p[f, i] + R[f, i, 0] * sph[s, 0] + R[f, i, 1] * sph[s, 1] + R[f, i, 2] * sph[s, 2]
+        placed[g] = False
+    # robot against the world: frame sphere, then group sphere, then the group's spheres, per obstacle
+    for f in range(fsph.shape[0]):
+        if fg_start[f] == fg_start[f + 1]:
             continue
-        for s in range(grp_start[g], grp_start[g + 1]):
-            f = sph_frame[s]
-            for i in range(3):
-                cen[s, i] = p[f, i] + R[f, i, 0] * sph[s, 0] + R[f, i, 1] * sph[s, 1] + R[f, i, 2] * sph[s, 2]
-            if sphere_hits_env(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, boxes, spheres, cylinders, capsules):
-                return False
+        fx = p[f, 0] + R[f, 0, 0] * fsph[f, 0] + R[f, 0, 1] * fsph[f, 1] + R[f, 0, 2] * fsph[f, 2]
+        fy = p[f, 1] + R[f, 1, 0] * fsph[f, 0] + R[f, 1, 1] * fsph[f, 1] + R[f, 1, 2] * fsph[f, 2]
+        fz = p[f, 2] + R[f, 2, 0] * fsph[f, 0] + R[f, 2, 1] * fsph[f, 1] + R[f, 2, 2] * fsph[f, 2]
+        fr = fsph[f, 3] + pad
+        for o in range(boxes.shape[0]):
+            if sphere_hits_box(fx, fy, fz, fr, boxes, o):
+                for m in range(fg_start[f], fg_start[f + 1]):
+                    g = fgroups[m]
+                    if sphere_hits_box(gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad, boxes, o):
+                        if not placed[g]:
+                            _place_group(g, grp_start, sph, sph_frame, R, p, cen)
+                            placed[g] = True
+                        for s in range(grp_start[g], grp_start[g + 1]):
+                            if sphere_hits_box(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, boxes, o):
+                                return False
+        for o in range(spheres.shape[0]):
+            if sphere_hits_sphere(fx, fy, fz, fr, spheres, o):
+                for m in range(fg_start[f], fg_start[f + 1]):
+                    g = fgroups[m]
+                    if sphere_hits_sphere(gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad, spheres, o):
+                        if not placed[g]:
+                            _place_group(g, grp_start, sph, sph_frame, R, p, cen)
+                            placed[g] = True
+                        for s in range(grp_start[g], grp_start[g + 1]):
+                            if sphere_hits_sphere(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, spheres, o):
+                                return False
+        for o in range(cylinders.shape[0]):
+            if sphere_hits_cylinder(fx, fy, fz, fr, cylinders, o):
+                for m in range(fg_start[f], fg_start[f + 1]):
+                    g = fgroups[m]
+                    if sphere_hits_cylinder(gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad, cylinders, o):
+                        if not placed[g]:
+                            _place_group(g, grp_start, sph, sph_frame, R, p, cen)
+                            placed[g] = True
+                        for s in range(grp_start[g], grp_start[g + 1]):
+                            if sphere_hits_cylinder(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, cylinders, o):
+                                return False
+        for o in range(capsules.shape[0]):
+            if sphere_hits_capsule(fx, fy, fz, fr, capsules, o):
+                for m in range(fg_start[f], fg_start[f + 1]):
+                    g = fgroups[m]
+                    if sphere_hits_capsule(gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad, capsules, o):
+                        if not placed[g]:
+                            _place_group(g, grp_start, sph, sph_frame, R, p, cen)
+                            placed[g] = True
+                        for s in range(grp_start[g], grp_start[g + 1]):
+                            if sphere_hits_capsule(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, capsules, o):
+                                return False
     # self collision over the enabled group pairs
     for k in range(self_pairs.shape[0]):
         ga = self_pairs[k, 0]
@@ -254,6 +320,12 @@ def config_free(q, robot, env, pad, work):
         rr = grp[ga, 3] + grp[gb, 3] + 2.0 * pad
         if dx * dx + dy * dy + dz * dz > rr * rr:
             continue
+        if not placed[ga]:
+            _place_group(ga, grp_start, sph, sph_frame, R, p, cen)
+            placed[ga] = True
+        if not placed[gb]:
+            _place_group(gb, grp_start, sph, sph_frame, R, p, cen)
+            placed[gb] = True
         for sa in range(grp_start[ga], grp_start[ga + 1]):
             for sb in range(grp_start[gb], grp_start[gb + 1]):
                 dx = cen[sa, 0] - cen[sb, 0]
@@ -343,32 +415,156 @@ TRAPPED = 2
 
 
 @jit(inline="always")
-def _nearest(nodes, count, q, wraps):
+def _dist2(q, node, wraps, bound):
+    """Squared joint-space distance (wrapped on circular joints); stops early once >= bound."""
+    d2 = 0.0
+    for j in range(q.shape[0]):
+        d = q[j] - node[j]
+        if wraps[j]:
+            d = (d + np.pi) % (2.0 * np.pi) - np.pi
+        d2 += d * d
+        if d2 >= bound:
+            break
+    return d2
+
+
+@jit(inline="always")
+def nearest_linear(nodes, count, q, wraps):
+    """Index of the nearest of the first ``count`` nodes (linear scan; the k-d tree's reference)."""
     best = -1
     best_d = np.inf
-    n = q.shape[0]
     for i in range(count):
-        d2 = 0.0
-        for j in range(n):
-            d = q[j] - nodes[i, j]
-            if wraps[j]:
-                d = (d + np.pi) % (2.0 * np.pi) - np.pi
-            d2 += d * d
-            if d2 >= best_d:
-                break
+        d2 = _dist2(q, nodes[i], wraps, best_d)
         if d2 < best_d:
             best_d = d2
             best = i
     return best, np.sqrt(best_d)
 
 
+# --------------------------------------------------------------------------------------------
+# incremental k-d tree over a tree's nodes (Bentley 1975; Friedman, Bentley, Finkel 1977)
+#
+# ``kd`` = (key (cap, n): the node wrapped into [-pi, pi) on circular joints, left (cap,), right
+# (cap,) child indices (-1: none), sdim (cap,) split dimension, stack (cap + 1,) int64 and
+# bounds (cap + 1,) float: the query's work stack). Node 0 is the root; node i is inserted by
+# walking down from the root (left when key[i, d] < key[c, d]) and hangs below the leaf it
+# reaches, splitting on the next dimension. No rebalancing: RRT samples are uniform, so the
+# depth stays near log2(count); a CONNECT run (points on a line) adds a short chain.
+# --------------------------------------------------------------------------------------------
+
+
+@jit(inline="always")
+def kd_insert(kd, nodes, i, wraps):
+    """Insert node i (its row of ``nodes``) into the k-d tree ``kd``; node 0 must be inserted first."""
+    key, left, right, sdim, _, _ = kd
+    n = nodes.shape[1]
+    for j in range(n):
+        v = nodes[i, j]
+        if wraps[j]:
+            v = (v + np.pi) % (2.0 * np.pi) - np.pi
+        key[i, j] = v
+    left[i] = -1
+    right[i] = -1
+    if i == 0:
+        sdim[0] = 0
+        return
+    c = 0
+    while True:
+        d = sdim[c]
+        if key[i, d] < key[c, d]:
+            if left[c] < 0:
+                left[c] = i
+                break
+            c = left[c]
+        else:
+            if right[c] < 0:
+                right[c] = i
+                break
+            c = right[c]
+    sdim[i] = (sdim[c] + 1) % n
+
+
+@jit(inline="always")
+def _plane_bound(qd, s, wrap):
+    """Lower bound on the distance along one dimension from qd to the half-space of the split s
+    that does not hold qd: |qd - s|, or on a circle the nearer end of the arc [s, pi) / [-pi, s)."""
+    if not wrap:
+        return abs(qd - s)
+    d = abs((qd - s + np.pi) % (2.0 * np.pi) - np.pi)
+    # the other end of the far arc is +-pi, as far from qd as pi - |qd|
+    e = np.pi - abs(qd)
+    return d if d < e else e
+
+
+@jit(inline="always")
+def kd_nearest(kd, nodes, q, wraps):
+    """Index of the node nearest to q (exact: the same node distance as :func:`nearest_linear`)."""
+    key, left, right, sdim, stack, bounds = kd
+    best = -1
+    best_d = np.inf
+    stack[0] = 0
+    bounds[0] = 0.0
+    sp = 1
+    while sp > 0:
+        sp -= 1
+        c = stack[sp]
+        b = bounds[sp]
+        while c >= 0 and b < best_d:
+            d2 = _dist2(q, nodes[c], wraps, best_d)
+            if d2 < best_d:
+                best_d = d2
+                best = c
+            d = sdim[c]
+            qd = q[d]
+            if wraps[d]:
+                qd = (qd + np.pi) % (2.0 * np.pi) - np.pi
+            if qd < key[c, d]:
+                near = left[c]
+                far = right[c]
+            else:
+                near = right[c]
+                far = left[c]
+            if far >= 0:
+                pb = _plane_bound(qd, key[c, d], wraps[d])
+                pb = pb * pb
+                if pb > b:
+                    fb = pb
+                else:
+                    fb = b
+                if fb < best_d:
+                    stack[sp] = far
+                    bounds[sp] = fb
+                    sp += 1
+            c = near
+    return best, np.sqrt(best_d)
+
+
 @jit
-def _extend(nodes, parent, count, q_target, step, robot, env, pad, work, joint_res, point_res, q_new):
+def kd_build(kd, nodes, count, wraps):
+    """Insert nodes 0..count-1 (a fresh tree)."""
+    for i in range(count):
+        kd_insert(kd, nodes, i, wraps)
+
+
+@jit
+def kd_query(kd, nodes, q, wraps):
+    """:func:`kd_nearest` callable from Python (for the tests): (index, distance)."""
+    return kd_nearest(kd, nodes, q, wraps)
+
+
+@jit
+def linear_query(nodes, count, q, wraps):
+    """:func:`nearest_linear` callable from Python (for the tests): (index, distance)."""
+    return nearest_linear(nodes, count, q, wraps)
+
+
+@jit
+def _extend(nodes, parent, kd, count, q_target, step, robot, env, pad, work, joint_res, point_res, q_new):
     """One RRT extension toward q_target; returns (status, new count)."""
     wraps = robot[10]
     if count >= nodes.shape[0]:
         return TRAPPED, count
-    i_near, d = _nearest(nodes, count, q_target, wraps)
+    i_near, d = kd_nearest(kd, nodes, q_target, wraps)
     q_near = nodes[i_near]
     if d <= step:
         for j in range(q_new.shape[0]):
@@ -381,36 +577,38 @@ def _extend(nodes, parent, count, q_target, step, robot, env, pad, work, joint_r
         return TRAPPED, count
     nodes[count, :] = q_new
     parent[count] = i_near
+    kd_insert(kd, nodes, count, wraps)
     return status, count + 1
 
 
 @jit
-def rrt_connect(nodes0, parent0, nodes1, parent1, state, samples, step, robot, env, pad, work, joint_res, point_res, q_new):
+def rrt_connect(nodes0, parent0, kd0, nodes1, parent1, kd1, state, samples, step, robot, env, pad, work, joint_res, point_res, q_new):
     """Run RRT-Connect iterations, one per row of ``samples``, until the trees connect.
 
     ``state`` (int64, 6): [count0, count1, active tree (0 or 1), iterations, node of tree 0,
     node of tree 1]; the last two are set when the trees meet, -1 before. Tree 0 grows from the
     start, tree 1 from every goal. Returns 1 when connected, 0 when the samples ran out, -1 when a
-    tree is full.
+    tree is full. ``kd0``, ``kd1``: the k-d trees of the two trees' nodes (:func:`kd_build` of
+    the roots before the first call).
     """
     for it in range(samples.shape[0]):
         state[3] += 1
         q_rand = samples[it]
         if state[2] == 0:
-            na, pa, nb, pb = nodes0, parent0, nodes1, parent1
+            na, pa, ka, nb, pb, kb = nodes0, parent0, kd0, nodes1, parent1, kd1
             ca, cb = state[0], state[1]
         else:
-            na, pa, nb, pb = nodes1, parent1, nodes0, parent0
+            na, pa, ka, nb, pb, kb = nodes1, parent1, kd1, nodes0, parent0, kd0
             ca, cb = state[1], state[0]
         if ca >= na.shape[0] or cb >= nb.shape[0]:
             return -1
-        status, ca = _extend(na, pa, ca, q_rand, step, robot, env, pad, work, joint_res, point_res, q_new)
+        status, ca = _extend(na, pa, ka, ca, q_rand, step, robot, env, pad, work, joint_res, point_res, q_new)
         connected = False
         if status != TRAPPED:
             q_target = na[ca - 1]
             # CONNECT: extend tree b toward the new node until it is reached or blocked
             while True:
-                status_b, cb = _extend(nb, pb, cb, q_target, step, robot, env, pad, work, joint_res, point_res, q_new)
+                status_b, cb = _extend(nb, pb, kb, cb, q_target, step, robot, env, pad, work, joint_res, point_res, q_new)
                 if status_b != ADVANCED:
                     break
             connected = status_b == REACHED
@@ -434,17 +632,6 @@ def rrt_connect(nodes0, parent0, nodes1, parent1, state, samples, step, robot, e
 # --------------------------------------------------------------------------------------------
 
 
-@jit(inline="always")
-def _sphere_hits_obstacle(cx, cy, cz, r, kind, i, boxes, spheres, cylinders, capsules):
-    if kind == 0:
-        return sphere_hits_box(cx, cy, cz, r, boxes, i)
-    if kind == 1:
-        return sphere_hits_sphere(cx, cy, cz, r, spheres, i)
-    if kind == 2:
-        return sphere_hits_cylinder(cx, cy, cz, r, cylinders, i)
-    return sphere_hits_capsule(cx, cy, cz, r, capsules, i)
-
-
 @jit
 def config_hits(q, robot, env, pad, work, hits):
     """Fill hits (H, 3) with (0, group, obstacle) and (1, group a, group b) rows whose spheres touch.
@@ -452,9 +639,10 @@ def config_hits(q, robot, env, pad, work, hits):
     Obstacles are numbered boxes first, then spheres, cylinders, capsules. Returns the number of
     rows (at most H; -1 when more would be needed).
     """
-    R_fixed, p_fixed, axes, prismatic, sph, sph_frame, grp, grp_frame, grp_start, self_pairs, wraps, lever, tables, tmeta = robot
+    (R_fixed, p_fixed, axes, prismatic, sph, sph_frame, grp, grp_frame, grp_start, self_pairs, wraps, lever, tables, tmeta,
+     fsph, fgroups, fg_start) = robot
     boxes, spheres, cylinders, capsules, cballs = env
-    R, p, cen, gcen, qa, qb = work
+    R, p, cen, gcen, qa, qb, placed = work
     chain_frames(R_fixed, p_fixed, axes, prismatic, q, R, p)
     n_groups = grp.shape[0]
     for g in range(n_groups):
@@ -512,3 +700,142 @@ def config_hits(q, robot, env, pad, work, hits):
             hits[count, 2] = gb
             count += 1
     return count
+
+
+@jit
+def configs_touch(Q, robot, env, pad, work, pairs, touch):
+    """The broad phase of the exact check, over many states at once.
+
+    ``touch`` (N, G * E + P) bool: ``touch[i, g * E + o]`` = the spheres of group g (padded by
+    ``pad``) touch obstacle o at Q[i] (obstacles numbered boxes, spheres, cylinders, capsules);
+    ``touch[i, G * E + k]`` = the spheres of the groups of ``pairs[k]`` (P, 2) overlap. A pair left
+    False cannot collide (the spheres enclose the shapes). Tables and forbidden balls are ignored.
+    """
+    (R_fixed, p_fixed, axes, prismatic, sph, sph_frame, grp, grp_frame, grp_start, self_pairs, wraps, lever, tables, tmeta,
+     fsph, fgroups, fg_start) = robot
+    boxes, spheres, cylinders, capsules, cballs = env
+    R, p, cen, gcen, qa, qb, placed = work
+    n_groups = grp.shape[0]
+    counts = (boxes.shape[0], spheres.shape[0], cylinders.shape[0], capsules.shape[0])
+    E = counts[0] + counts[1] + counts[2] + counts[3]
+    for row in range(Q.shape[0]):
+        chain_frames(R_fixed, p_fixed, axes, prismatic, Q[row], R, p)
+        for g in range(n_groups):
+            f = grp_frame[g]
+            for i in range(3):
+                gcen[g, i] = p[f, i] + R[f, i, 0] * grp[g, 0] + R[f, i, 1] * grp[g, 1] + R[f, i, 2] * grp[g, 2]
+        for s in range(sph.shape[0]):
+            f = sph_frame[s]
+            for i in range(3):
+                cen[s, i] = p[f, i] + R[f, i, 0] * sph[s, 0] + R[f, i, 1] * sph[s, 1] + R[f, i, 2] * sph[s, 2]
+        for g in range(n_groups):
+            gx, gy, gz, gr = gcen[g, 0], gcen[g, 1], gcen[g, 2], grp[g, 3] + pad
+            s0, s1 = grp_start[g], grp_start[g + 1]
+            col = g * E
+            for i in range(counts[0]):
+                if sphere_hits_box(gx, gy, gz, gr, boxes, i):
+                    for s in range(s0, s1):
+                        if sphere_hits_box(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, boxes, i):
+                            touch[row, col + i] = True
+                            break
+            col += counts[0]
+            for i in range(counts[1]):
+                if sphere_hits_sphere(gx, gy, gz, gr, spheres, i):
+                    for s in range(s0, s1):
+                        if sphere_hits_sphere(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, spheres, i):
+                            touch[row, col + i] = True
+                            break
+            col += counts[1]
+            for i in range(counts[2]):
+                if sphere_hits_cylinder(gx, gy, gz, gr, cylinders, i):
+                    for s in range(s0, s1):
+                        if sphere_hits_cylinder(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, cylinders, i):
+                            touch[row, col + i] = True
+                            break
+            col += counts[2]
+            for i in range(counts[3]):
+                if sphere_hits_capsule(gx, gy, gz, gr, capsules, i):
+                    for s in range(s0, s1):
+                        if sphere_hits_capsule(cen[s, 0], cen[s, 1], cen[s, 2], sph[s, 3] + pad, capsules, i):
+                            touch[row, col + i] = True
+                            break
+        base = n_groups * E
+        for k in range(pairs.shape[0]):
+            ga = pairs[k, 0]
+            gb = pairs[k, 1]
+            dx = gcen[ga, 0] - gcen[gb, 0]
+            dy = gcen[ga, 1] - gcen[gb, 1]
+            dz = gcen[ga, 2] - gcen[gb, 2]
+            rr = grp[ga, 3] + grp[gb, 3] + 2.0 * pad
+            if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
+            touching = False
+            for sa in range(grp_start[ga], grp_start[ga + 1]):
+                for sb in range(grp_start[gb], grp_start[gb + 1]):
+                    dx = cen[sa, 0] - cen[sb, 0]
+                    dy = cen[sa, 1] - cen[sb, 1]
+                    dz = cen[sa, 2] - cen[sb, 2]
+                    rr = sph[sa, 3] + sph[sb, 3] + 2.0 * pad
+                    if dx * dx + dy * dy + dz * dz <= rr * rr:
+                        touching = True
+                        break
+                if touching:
+                    break
+            touch[row, base + k] = touching
+
+
+# --------------------------------------------------------------------------------------------
+# poses of the exact checker's objects over many states (serial: no thread start per call)
+# --------------------------------------------------------------------------------------------
+
+
+@jit(inline="always")
+def _quat_wxyz(m00, m01, m02, m10, m11, m12, m20, m21, m22, out):
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method, largest pivot)."""
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = np.sqrt(tr + 1.0) * 2.0
+        out[0] = 0.25 * s
+        out[1] = (m21 - m12) / s
+        out[2] = (m02 - m20) / s
+        out[3] = (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = np.sqrt(1.0 + m00 - m11 - m22) * 2.0
+        out[0] = (m21 - m12) / s
+        out[1] = 0.25 * s
+        out[2] = (m01 + m10) / s
+        out[3] = (m02 + m20) / s
+    elif m11 > m22:
+        s = np.sqrt(1.0 + m11 - m00 - m22) * 2.0
+        out[0] = (m02 - m20) / s
+        out[1] = (m01 + m10) / s
+        out[2] = 0.25 * s
+        out[3] = (m12 + m21) / s
+    else:
+        s = np.sqrt(1.0 + m22 - m00 - m11) * 2.0
+        out[0] = (m10 - m01) / s
+        out[1] = (m02 + m20) / s
+        out[2] = (m12 + m21) / s
+        out[3] = 0.25 * s
+
+
+@jit
+def object_poses_batch(Q, R_fixed, p_fixed, axes, prismatic, frame_of, R_cs, p_cs, R, p, t_out, wxyz_out):
+    """Pose of every object o at every state Q[b]: frame ``frame_of[o]`` (chain frames as in the
+    module docstring) times the constant (R_cs[o], p_cs[o]); t_out (N, O, 3), wxyz_out (N, O, 4)."""
+    for b in range(Q.shape[0]):
+        chain_frames(R_fixed, p_fixed, axes, prismatic, Q[b], R, p)
+        for o in range(frame_of.shape[0]):
+            f = frame_of[o]
+            for i in range(3):
+                t_out[b, o, i] = p[f, i] + R[f, i, 0] * p_cs[o, 0] + R[f, i, 1] * p_cs[o, 1] + R[f, i, 2] * p_cs[o, 2]
+            m00 = R[f, 0, 0] * R_cs[o, 0, 0] + R[f, 0, 1] * R_cs[o, 1, 0] + R[f, 0, 2] * R_cs[o, 2, 0]
+            m01 = R[f, 0, 0] * R_cs[o, 0, 1] + R[f, 0, 1] * R_cs[o, 1, 1] + R[f, 0, 2] * R_cs[o, 2, 1]
+            m02 = R[f, 0, 0] * R_cs[o, 0, 2] + R[f, 0, 1] * R_cs[o, 1, 2] + R[f, 0, 2] * R_cs[o, 2, 2]
+            m10 = R[f, 1, 0] * R_cs[o, 0, 0] + R[f, 1, 1] * R_cs[o, 1, 0] + R[f, 1, 2] * R_cs[o, 2, 0]
+            m11 = R[f, 1, 0] * R_cs[o, 0, 1] + R[f, 1, 1] * R_cs[o, 1, 1] + R[f, 1, 2] * R_cs[o, 2, 1]
+            m12 = R[f, 1, 0] * R_cs[o, 0, 2] + R[f, 1, 1] * R_cs[o, 1, 2] + R[f, 1, 2] * R_cs[o, 2, 2]
+            m20 = R[f, 2, 0] * R_cs[o, 0, 0] + R[f, 2, 1] * R_cs[o, 1, 0] + R[f, 2, 2] * R_cs[o, 2, 0]
+            m21 = R[f, 2, 0] * R_cs[o, 0, 1] + R[f, 2, 1] * R_cs[o, 1, 1] + R[f, 2, 2] * R_cs[o, 2, 1]
+            m22 = R[f, 2, 0] * R_cs[o, 0, 2] + R[f, 2, 1] * R_cs[o, 1, 2] + R[f, 2, 2] * R_cs[o, 2, 2]
+            _quat_wxyz(m00, m01, m02, m10, m11, m12, m20, m21, m22, wxyz_out[b, o])

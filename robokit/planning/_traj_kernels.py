@@ -163,9 +163,10 @@ def hermite_quintic(q0, q1, v0, v1, a0, a1, T, out):
         out[0, j] = q0[j]
         out[1, j] = v0[j]
         out[2, j] = 0.5 * a0[j]
-        out[3, j] = (20.0 * h - (8.0 * v1[j] + 12.0 * v0[j]) * T - (3.0 * a0[j] - a1[j]) * T * T) / (2.0 * T**3)
-        out[4, j] = (-30.0 * h + (14.0 * v1[j] + 16.0 * v0[j]) * T + (3.0 * a0[j] - 2.0 * a1[j]) * T * T) / (2.0 * T**4)
-        out[5, j] = (12.0 * h - 6.0 * (v1[j] + v0[j]) * T + (a1[j] - a0[j]) * T * T) / (2.0 * T**5)
+        # divide by T one power at a time: T**5 of a tiny move's duration would be subnormal
+        out[3, j] = 0.5 * (20.0 * h - (8.0 * v1[j] + 12.0 * v0[j]) * T - (3.0 * a0[j] - a1[j]) * T * T) / T / T / T
+        out[4, j] = 0.5 * (-30.0 * h + (14.0 * v1[j] + 16.0 * v0[j]) * T + (3.0 * a0[j] - 2.0 * a1[j]) * T * T) / T / T / T / T
+        out[5, j] = 0.5 * (12.0 * h - 6.0 * (v1[j] + v0[j]) * T + (a1[j] - a0[j]) * T * T) / T / T / T / T / T
 
 
 def pp_sample_numpy(breaks, coeffs, t):

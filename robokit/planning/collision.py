@@ -214,6 +214,10 @@ class CollisionChecker:
         for w in self._world:
             by_name[w[2]] = [w[0]]
         self._by_name = by_name
+        names = [self._owner[id(r[1])] for r in self._robot_objs] + [a[2] for a in self._attached]
+        objs = [r[0] for r in self._robot_objs] + [a[0] for a in self._attached]
+        self._self_pair_objs = [(objs[i], objs[j], names[i], names[j]) for i in range(len(objs)) for j in range(i + 1, len(objs))
+                                if names[i] != names[j] and self.pair_enabled(names[i], names[j])]
         self._version = self.scene.version
 
     def _sync(self):
@@ -229,6 +233,77 @@ class CollisionChecker:
             _set_poses([a[0] for a in self._attached], Ta)
         self._robot_manager.update()
         return poses
+
+    def _moving_objects(self):
+        """The fcl objects that move with the robot (link shapes, then attached objects) and a
+        map name -> their indices in that list."""
+        self._sync()
+        objs = [r[0] for r in self._robot_objs] + [a[0] for a in self._attached]
+        names = [self._owner[id(r[1])] for r in self._robot_objs] + [a[2] for a in self._attached]
+        index_of: dict = {}
+        for i, name in enumerate(names):
+            index_of.setdefault(name, []).append(i)
+        return objs, {k: tuple(v) for k, v in index_of.items()}
+
+    def _moving_poses(self, Q):
+        """Poses of :meth:`_moving_objects` at every state of Q (N, n), as FCL wants them:
+        translations (N, O, 3) and (w, x, y, z) quaternions (N, O, 4).
+
+        One serial numba pass (``_collision_kernels.object_poses_batch``) over the chain frames
+        of ``robot.chain.joint_frames()`` and each object's constant pose in its frame; robots
+        whose frames do not reproduce ``link_poses`` go through ``link_poses`` instead.
+        """
+        from robokit.planning import _collision_kernels as K
+
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        chain = self._chain_objects()
+        if chain is None:
+            return self._moving_poses_reference(Q)
+        R_fixed, p_fixed, axes, prismatic, frame_of, R_cs, p_cs = chain
+        n = len(axes)
+        t = np.empty((len(Q), len(frame_of), 3))
+        wxyz = np.empty((len(Q), len(frame_of), 4))
+        K.object_poses_batch(Q, R_fixed, p_fixed, axes, prismatic, frame_of, R_cs, p_cs, np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), t, wxyz)
+        return t, wxyz
+
+    def _moving_poses_reference(self, Q):
+        """Plain numpy twin of :meth:`_moving_poses` (through ``robot.link_poses``)."""
+        poses = self.robot.link_poses(Q).reshape(len(Q), -1, 4, 4)
+        T = poses[:, self._robot_link_idx] @ self._robot_T
+        if self._attached:
+            Ta = np.stack([poses[:, a[3]] @ a[4] for a in self._attached], axis=1)
+            T = np.concatenate([T, Ta], axis=1)
+        xyzw = quat_from_matrix(T[..., :3, :3].reshape(-1, 3, 3)).reshape(len(Q), -1, 4)
+        return np.ascontiguousarray(T[..., :3, 3]), np.ascontiguousarray(xyzw[..., [3, 0, 1, 2]])
+
+    def _chain_objects(self):
+        """(R_fixed, p_fixed, axes, prismatic, frame_of (O,), R_cs (O, 3, 3), p_cs (O, 3)): each moving
+        object's constant pose in its chain frame, calibrated at one posture and checked at
+        another (None when the chain frames do not reproduce ``link_poses``)."""
+        key = self._version
+        if getattr(self, "_chain_cache", (None,))[0] == key:
+            return self._chain_cache[1]
+        from robokit.planning.spheres import chain_frames_reference
+
+        T_fixed, axes, prismatic = self.robot.chain.joint_frames()
+        T_fixed = np.asarray(T_fixed, dtype=np.float64)
+        axes = np.ascontiguousarray(axes, dtype=np.float64)
+        prismatic = np.ascontiguousarray(prismatic, dtype=bool)
+        lo = np.where(np.isfinite(self.robot.lower), self.robot.lower, -np.pi)
+        hi = np.where(np.isfinite(self.robot.upper), self.robot.upper, np.pi)
+        qs = [0.5 * (lo + hi), lo + 0.3 * (hi - lo)]
+        link_idx = list(self._robot_link_idx) + [a[3] for a in self._attached]
+        T_ls = list(self._robot_T) + [np.asarray(a[4], dtype=np.float64) for a in self._attached]
+        frame_of = np.asarray([int(self.robot.link_frame[i]) for i in link_idx], dtype=np.int64)
+        out = None
+        F0, F1 = (chain_frames_reference(T_fixed, axes, prismatic, q) for q in qs)
+        P0, P1 = (self.robot.link_poses(q) for q in qs)
+        T_cs = np.asarray([np.linalg.inv(F0[f]) @ P0[i] @ T for f, i, T in zip(frame_of, link_idx, T_ls)]).reshape(-1, 4, 4)
+        if all(np.allclose(F1[f] @ Tc, P1[i] @ T, atol=1e-9) for f, i, T, Tc in zip(frame_of, link_idx, T_ls, T_cs)):
+            out = (np.ascontiguousarray(T_fixed[:, :3, :3]), np.ascontiguousarray(T_fixed[:, :3, 3]), axes, prismatic, frame_of,
+                   np.ascontiguousarray(T_cs[:, :3, :3]), np.ascontiguousarray(T_cs[:, :3, 3]))
+        self._chain_cache = (key, out)
+        return out
 
     # -- which pairs count --------------------------------------------------------------------
     def pair_enabled(self, a: str, b: str) -> bool:
@@ -277,7 +352,19 @@ class CollisionChecker:
             self._robot_manager.collide(self._world_manager, None, callback)
             if stop_at_first and found:
                 return found
-        self._robot_manager.collide(None, callback)
+        if all_self:
+            self._robot_manager.collide(None, callback)
+            return found
+        # the enabled self pairs one by one: FCL's self broad phase would hand over every touching
+        # adjacent (disabled) pair too, and its narrow phase with contacts costs ~50 us per such
+        # mesh pair; a pair whose bounding volumes are apart costs well under a microsecond here
+        for oa, ob, a, b in self._self_pair_objs:
+            result = fcl.CollisionResult()
+            if fcl.collide(oa, ob, request, result) > 0:
+                c = result.contacts[0]
+                found.append(Contact(a, b, tuple(float(x) for x in c.pos), float(c.penetration_depth)))
+                if stop_at_first:
+                    return found
         return found
 
     def in_collision(self, q) -> bool:

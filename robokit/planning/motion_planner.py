@@ -19,7 +19,8 @@ Idea
 Steps
     1. validate the input (shapes, NaN, joint limits) -- bad input raises;
     2. goal poses -> IK solutions (``robot.ik``) within the limits;
-    3. exact FCL check of start and goals (INVALID_START / INVALID_GOAL with the pairs);
+    3. exact check of start and goals (INVALID_START / INVALID_GOAL with the pairs), through
+       :func:`robokit.planning.spheres.exact_collisions` (spheres clear, FCL decides the rest);
     4. RRT-Connect on the sphere checker (TIMEOUT on the limit);
     5. greedy + random shortcutting (:mod:`robokit.planning.smoothing`);
     6. timing: spline + time-optimal, re-checked, trapezoidal fallback;
@@ -44,7 +45,7 @@ from robokit.planning.collision import CollisionChecker
 from robokit.planning.rrt import RRTParams, rrt_connect
 from robokit.planning.smoothing import shortcut_greedy, shortcut_random, time_path
 from robokit.planning.space import JointSpace
-from robokit.planning.spheres import SphereChecker, SphereModel, sphere_model_cached
+from robokit.planning.spheres import SphereChecker, SphereModel, exact_collisions, sphere_model_cached
 
 __all__ = ["PlanStatus", "PlanResult", "PlannerParams", "plan"]
 
@@ -73,7 +74,8 @@ class PlannerParams:
         Largest motion of any point of the robot between checked states; the spheres are padded by
         half of it, which makes the segment check a guarantee. 0 switches it off.
     verify_resolution : float, rad
-        Joint step of the exact FCL re-check of the result.
+        Joint step of the exact re-check of the result (0.005 rad: at 0.01 rad one of 100
+        smoothed MotionBenchMaker trajectories grazed an obstacle between two checked states).
     smooth : bool
         Shortcut the path and time it as a spline (True), or return the raw RRT path timed
         with trapezoidal segments (False).
@@ -90,7 +92,7 @@ class PlannerParams:
 
     joint_resolution: float = 1.0 / 32.0
     point_resolution: float = 0.01
-    verify_resolution: float = 0.01
+    verify_resolution: float = 0.005
     smooth: bool = True
     shortcut_iterations: int = 100
     timing: bool = True
@@ -227,12 +229,14 @@ def plan(robot, scene, start, goals, seed=0, time_limit: float = 1.0, params: Pl
                              point_resolution=params.point_resolution, model=sphere_model_of(robot))
     stats["time_setup"] = time.perf_counter() - t0  # checkers built here (sphere fit, tables) are not in the budget
     t_budget = time.perf_counter()
-    # 3. exact start and goal checks
-    contacts = exact.contacts(start)
-    if contacts:
+    # 3. exact start and goal checks (spheres as broad phase, FCL on the pairs they cannot clear;
+    # the full FCL query only for the message of a failure)
+    bad = exact_collisions(fast, exact, np.vstack([start, Q_goal]))
+    if len(bad) and bad[0] == 0:
         stats["time_total"] = time.perf_counter() - t0
-        return _fail(PlanStatus.INVALID_START, n, f"start configuration in collision: {_pairs(contacts)}", stats)
-    goal_ok = np.array([not exact.in_collision(g) for g in Q_goal])
+        return _fail(PlanStatus.INVALID_START, n, f"start configuration in collision: {_pairs(exact.contacts(start))}", stats)
+    goal_ok = np.ones(len(Q_goal), dtype=bool)
+    goal_ok[bad[bad > 0] - 1] = False
     if not goal_ok.any():
         first = _pairs(exact.contacts(Q_goal[0]))
         what = "every IK solution of the goal pose" if from_poses else ("every goal" if len(Q_goal) > 1 else "goal configuration")
@@ -242,14 +246,14 @@ def plan(robot, scene, start, goals, seed=0, time_limit: float = 1.0, params: Pl
     # states free by FCL but inside the conservative sphere margin (grasps, tight starts): step out
     # along a short segment that is checked exactly (spheres as broad phase, FCL on the pairs they
     # cannot clear), and plan between the stepped-out states
-    start_head = _escape(start, fast, exact, rng, params.verify_resolution)
+    start_head = _escape(start, fast, exact, rng, params.verify_resolution, robot=robot)
     if start_head is None:
         stats["time_total"] = time.perf_counter() - t0
         return _fail(PlanStatus.INVALID_START, n, "start configuration is free by FCL but no state nearby is free by the conservative "
                      "sphere model (it is wedged between obstacles); nothing to plan from", stats)
     goal_tails, kept = [], []
     for g in goal_idx:
-        tail = _escape(Q_goal[g], fast, exact, rng, params.verify_resolution)
+        tail = _escape(Q_goal[g], fast, exact, rng, params.verify_resolution, robot=robot)
         if tail is not None:
             goal_tails.append(tail[::-1])
             kept.append(g)
@@ -327,9 +331,11 @@ def _plan_loop(robot, exact, checker, params, rng, t0, t_budget, time_limit, sta
     return _fail(PlanStatus.TIMEOUT, n, f"time limit reached after {stats['iterations']} iterations", stats)
 
 
-def _escape(q, fast, exact, rng, resolution, radii=(0.03, 0.06, 0.12, 0.25, 0.5, 0.8, 1.2), tries=30):
+def _escape(q, fast, exact, rng, resolution, radii=(0.03, 0.06, 0.12, 0.25, 0.5, 0.8, 1.2), tries=30, robot=None):
     """[q] when the padded spheres clear ``q``; else [q, q_out] with q_out free by the spheres and the
-    segment q -> q_out free by the exact hybrid check; None when no such q_out was found."""
+    segment q -> q_out free by the exact hybrid check; else a straight retreat of the tip
+    (:func:`_retreat`, given ``robot``); else a small exactly checked tree
+    (:func:`_exact_tree_escape`); None when none found a way out."""
     if fast.config_free(q):
         return [q]
     space = fast.space
@@ -341,17 +347,70 @@ def _escape(q, fast, exact, rng, resolution, radii=(0.03, 0.06, 0.12, 0.25, 0.5,
                 continue
             if _segment_exact_free(fast, exact, q, q_out, resolution):
                 return [q, q_out]
+    out = _retreat(q, fast, exact, robot, resolution) if robot is not None else None
+    return out if out is not None else _exact_tree_escape(q, fast, exact, rng, resolution)
+
+
+def _exact_tree_escape(q, fast, exact, rng, resolution, iterations=300, step=0.1, reach=1.0):
+    """Leave a wedged state with a small RRT whose edges are checked *exactly* (spheres as broad
+    phase, FCL on the pairs they cannot clear): it can wiggle out where no straight segment does
+    (a wrist folded 5 mm from the forearm while the fingers straddle an object). Samples are
+    uniform in the box of half-width ``reach`` rad around q; returns the tree path
+    [q, ..., q_out] to the first node free by the padded spheres, None after ``iterations``."""
+    space = fast.space
+    nodes, parent = [q], [-1]
+    lo = np.maximum(q - reach, space.sample_lower)
+    hi = np.minimum(q + reach, space.sample_upper)
+    for _ in range(iterations):
+        target = rng.uniform(lo, hi)
+        d = np.linalg.norm(np.asarray(nodes) - target, axis=1)
+        i = int(np.argmin(d))
+        q_new = target if d[i] <= step else nodes[i] + (target - nodes[i]) * (step / d[i])
+        if not space.contains(q_new) or not _segment_exact_free(fast, exact, nodes[i], q_new, resolution):
+            continue
+        nodes.append(q_new)
+        parent.append(i)
+        if fast.config_free(q_new):
+            path, k = [], len(nodes) - 1
+            while k >= 0:
+                path.append(nodes[k])
+                k = parent[k]
+            return path[::-1]
+    return None
+
+
+def _retreat(q, fast, exact, robot, resolution, step=0.01, max_distance=0.2, damping=0.01):
+    """Leave a wedged state by moving the chain tip straight along one of its own axes (-z first,
+    as a gripper backs out of a grasp), in resolved-rate steps of ``step`` m with the orientation
+    held: dq = J^T (J J^T + damping^2 I)^-1 (v step, 0). Every step is checked exactly; the
+    polyline [q, ..., q_out] is returned as soon as q_out is free by the padded spheres, None
+    when no axis gets out within ``max_distance``."""
+    if not (hasattr(robot, "jacobian") and hasattr(robot, "fk")):
+        return None
+    space = fast.space
+    axes = robot.fk(q)[:3, :3]
+    n = q.shape[0]
+    for axis, sign in ((2, -1.0), (2, 1.0), (0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0)):
+        twist = np.zeros(6)
+        twist[:3] = sign * step * axes[:, axis]
+        path, qc = [q], q
+        for _ in range(int(round(max_distance / step))):
+            J = np.asarray(robot.jacobian(qc), dtype=np.float64).reshape(6, n)
+            dq = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(6), twist)
+            qn = qc + dq
+            if not space.contains(qn) or not _segment_exact_free(fast, exact, qc, qn, resolution):
+                break
+            path.append(qn)
+            qc = qn
+            if fast.config_free(qn):
+                return path
     return None
 
 
 def _segment_exact_free(fast, exact, q_a, q_b, resolution):
     """Exact state checks along q_a -> q_b every ``resolution`` rad: spheres (unpadded) clear most
     pairs, FCL decides the pairs they cannot."""
-    for q in fast.space.discretize(q_a, q_b, resolution):
-        pairs = fast.touching_pairs(q, pad=0.0, trust_tables=False)
-        if pairs and exact.pairs_in_collision(q, pairs):
-            return False
-    return True
+    return len(exact_collisions(fast, exact, fast.space.discretize(q_a, q_b, resolution), cap=1)) == 0
 
 
 def _closest(Q, q):
@@ -379,14 +438,7 @@ def _states_to_verify(space: JointSpace, path, traj, resolution, vmax):
 
 
 def _collisions(exact: CollisionChecker, fast: SphereChecker, states, cap: int = 32):
-    """The states (up to ``cap``) in collision, decided exactly: the unpadded spheres (which enclose
-    every shape) clear the pairs that cannot touch, FCL decides every other pair, and every
-    deferred or table pair goes to FCL as well."""
-    bad = []
-    for q in states:
-        pairs = fast.touching_pairs(q, pad=0.0, trust_tables=False)
-        if pairs and exact.pairs_in_collision(q, pairs):
-            bad.append(q)
-            if len(bad) >= cap:
-                break
-    return bad
+    """The states (up to ``cap``) in collision, decided exactly (:func:`spheres.exact_collisions`):
+    the unpadded spheres (which enclose every shape) clear the pairs that cannot touch, FCL decides
+    every other pair, deferred and table pairs included."""
+    return list(states[exact_collisions(fast, exact, states, cap=cap)])

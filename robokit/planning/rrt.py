@@ -16,6 +16,9 @@ Idea
 Steps
     :func:`rrt_connect`      run the planner: (path (M, n) or None, :class:`RRTStats`)
     ``rrt_connect`` kernel   EXTEND + CONNECT for a chunk of samples, trees in preallocated arrays
+    ``kd_nearest`` kernel    the nearest tree node of a sample: an incremental k-d tree per tree
+                             (exact; :func:`nearest_reference` is its numpy twin), O(log N) per
+                             query instead of the O(N) scan that dominated long runs
     :func:`extract_path`     follow the parents from the meeting nodes back to both roots
 
 Symbols
@@ -26,6 +29,8 @@ Symbols
 References
     J. J. Kuffner, S. M. LaValle, "RRT-Connect: An efficient approach to single-query path
     planning", ICRA 2000.
+    J. H. Friedman, J. L. Bentley, R. A. Finkel, "An algorithm for finding best matches in
+    logarithmic expected time", ACM TOMS 3(3), 1977 (the k-d tree search).
     W. Thomason, Z. Kingston, L. E. Kavraki, "Motions in Microseconds via Vectorized
     Sampling-Based Planning", ICRA 2024 (the same loop over sphere checks).
 """
@@ -52,7 +57,12 @@ class RRTParams:
     Attributes
     ----------
     range : float or None, rad
-        Longest edge added to a tree; None: 0.2 x the diagonal of the joint box (OMPL's default).
+        Longest edge added to a tree (Euclidean); None: 0.2 x the diagonal of the joint box
+        (OMPL's default; 3.1 rad on the +-pi UR5). Default 0.5 rad, measured on the
+        MotionBenchMaker UR5 problems (benchmarks/results/planning.md): long edges are mostly
+        blocked in clutter and cost up to 100 state checks each. On the cage scene range 2.5 solved
+        11 and 1.5 solved 13 of the first 16 valid problems in 2 s; 0.75 solved 98 and 0.5 all 100
+        of the 100 within 1 s (the easy scenes pay ~1.5x on their median for it).
     max_iterations : int
         Iteration budget (one sample per iteration).
     max_nodes : int
@@ -62,7 +72,7 @@ class RRTParams:
         checked between calls).
     """
 
-    range: float | None = None
+    range: float | None = 0.5
     max_iterations: int = 1_000_000
     max_nodes: int = 200_000
     first_chunk: int = 64
@@ -102,6 +112,22 @@ def extract_path(nodes0, parent0, nodes1, parent1, i0, i1) -> tuple[np.ndarray, 
     keep = np.ones(len(path), dtype=bool)
     keep[1:] = np.any(path[1:] != path[:-1], axis=1)
     return np.ascontiguousarray(path[keep]), int(root)
+
+
+def _kd_arrays(cap, n):
+    """Buffers of an incremental k-d tree of ``cap`` nodes (see ``_collision_kernels.kd_insert``)."""
+    return (np.empty((cap, n)), np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64),
+            np.empty(cap + 1, dtype=np.int64), np.empty(cap + 1))
+
+
+def nearest_reference(nodes, q, wraps) -> tuple[int, float]:
+    """Plain numpy twin of the kernels' nearest-node queries: (index of the first nearest row of
+    ``nodes`` (N, n) to ``q`` (n,), distance), wrapped on circular joints."""
+    d = np.asarray(q, dtype=np.float64) - np.asarray(nodes, dtype=np.float64)
+    d = np.where(wraps, (d + np.pi) % (2.0 * np.pi) - np.pi, d)
+    d2 = (d * d).sum(axis=1)
+    i = int(np.argmin(d2))
+    return i, float(np.sqrt(d2[i]))
 
 
 def rrt_connect(checker, q_start, goals, seed=0, time_limit: float = 1.0, params: RRTParams = RRTParams()):
@@ -149,18 +175,25 @@ def rrt_connect(checker, q_start, goals, seed=0, time_limit: float = 1.0, params
     space: JointSpace = checker.space
     step = params.range if params.range is not None else 0.2 * space.extent
     cap = int(params.max_nodes)
+    # np.empty only: the pages of the (large) buffers are touched as the trees grow
     nodes0 = np.empty((cap, n))
     nodes1 = np.empty((cap, n))
-    parent0 = np.full(cap, -1, dtype=np.int64)
-    parent1 = np.full(cap, -1, dtype=np.int64)
+    parent0 = np.empty(cap, dtype=np.int64)
+    parent1 = np.empty(cap, dtype=np.int64)
     nodes0[0] = q_start
     nodes1[: len(goals)] = goals
+    parent0[0] = -1
+    parent1[: len(goals)] = -1
+    kd0, kd1 = _kd_arrays(cap, n), _kd_arrays(cap, n)
+    wraps = np.ascontiguousarray(space.wraps)
+    K.kd_build(kd0, nodes0, 1, wraps)
+    K.kd_build(kd1, nodes1, len(goals), wraps)
     state = np.array([1, len(goals), 0, 0, -1, -1], dtype=np.int64)
     q_new = np.empty(n)
     checker._sync()
     rob, env, work = checker._robot, checker._env, checker._work
     if not K.rrt_connect.signatures:  # compile (or load from the cache) outside the time budget
-        K.rrt_connect(nodes0, parent0, nodes1, parent1, state.copy(), np.empty((0, n)), step, rob, env, checker.pad, work,
+        K.rrt_connect(nodes0, parent0, kd0, nodes1, parent1, kd1, state.copy(), np.empty((0, n)), step, rob, env, checker.pad, work,
                       checker.joint_resolution, checker.point_resolution, q_new)
         K.motion_free(q_start, q_start, rob, env, checker.pad, work, checker.joint_resolution, checker.point_resolution)
     t0 = time.perf_counter()
@@ -178,7 +211,7 @@ def rrt_connect(checker, q_start, goals, seed=0, time_limit: float = 1.0, params
             break
         m = int(min(chunk, params.max_iterations - state[3]))
         samples = space.sample(rng, m)
-        code = K.rrt_connect(nodes0, parent0, nodes1, parent1, state, samples, step, rob, env, checker.pad, work,
+        code = K.rrt_connect(nodes0, parent0, kd0, nodes1, parent1, kd1, state, samples, step, rob, env, checker.pad, work,
                              checker.joint_resolution, checker.point_resolution, q_new)
         if code == 1:
             path, _ = extract_path(nodes0, parent0, nodes1, parent1, int(state[4]), int(state[5]))

@@ -31,7 +31,14 @@ Steps
                                    (``_collision_kernels.py``): :meth:`~SphereChecker.config_free`,
                                    :meth:`~SphereChecker.configs_free`, :meth:`~SphereChecker.motion_free`
     :func:`_config_free_reference` the same test in plain numpy (the kernels' twin)
+    :func:`exact_collisions`       the *exact* check of many states: unpadded spheres as the broad
+                                   phase (``configs_touch``; twin :func:`_touch_reference`), python-fcl
+                                   on every pair they cannot clear (the planner's verification)
     :func:`robot_key`, :func:`sphere_model_cached`  the per-robot caches
+
+    The state check is a three-level sphere hierarchy, coarse to fine with early exit: one sphere
+    per chain frame (all that rides on it), one per link, then the link's spheres, each level
+    tested against an obstacle only where the level above touches it.
 
 Symbols
     ``sph``   (S, 4)  sphere centre in its chain frame (m) and radius (m)
@@ -61,7 +68,7 @@ from robokit.errors import ModelError
 from robokit.planning import _collision_kernels as K
 from robokit.planning.space import JointSpace
 
-__all__ = ["fit_shape_spheres", "SphereModel", "SphereChecker"]
+__all__ = ["fit_shape_spheres", "SphereModel", "SphereChecker", "exact_collisions"]
 
 #: default largest sphere diameter aimed at when a mesh or box is split (m)
 DEFAULT_SPHERE_DIAMETER = 0.05
@@ -287,7 +294,6 @@ class SphereModel:
         T_fixed = np.asarray(T_fixed, dtype=np.float64)
         axes = np.asarray(axes, dtype=np.float64)
         prismatic = np.asarray(prismatic, dtype=bool)
-        n = robot.n_joints
         space = JointSpace.of(robot)
         rng = np.random.default_rng(12345)
         q0 = np.where(space.wraps, 0.0, np.clip(0.0, robot.lower, robot.upper))
@@ -554,21 +560,28 @@ class SphereChecker:
         for g in range(G):
             grp[g] = _bounding_sphere(sph[grp_start[g] : grp_start[g + 1]])
         n_links = len(m.links)
-        pairs = []
+        pairs, checked = [], []
         for a in range(G):
             for b in range(a + 1, G):
                 if b < n_links:
                     if frozenset((group_links[a], group_links[b])) in self._disabled:
                         continue
-                    if frozenset((group_links[a], group_links[b])) in self.deferred_pairs:
-                        continue
                     if group_frame[a] == group_frame[b]:
                         continue  # rigidly joined links cannot change their contact state
+                    checked.append((a, b))
+                    if frozenset((group_links[a], group_links[b])) in self.deferred_pairs:
+                        continue
                 elif a < n_links:
                     if group_links[a] in attached_skip[b - n_links]:
                         continue
+                    checked.append((a, b))
+                else:
+                    checked.append((a, b))
                 pairs.append((a, b))
         self.self_pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        # every pair the exact checker tests (the deferred ones too): the broad phase of
+        # exact_collisions, where unpadded spheres that do not touch prove a pair free
+        self.checked_pairs = np.asarray(checked, dtype=np.int64).reshape(-1, 2)
         self.group_links = tuple(group_links)
         n = m.n_joints
         lever = self._levers(sph, frame, m)
@@ -587,12 +600,27 @@ class SphereChecker:
             lever,
             self._tables,
             self._tmeta,
+            *self._frame_spheres(sph, frame, grp_start, np.asarray(group_frame, dtype=np.int64), n),
         )
         env, self.env_names = _env_arrays(self.scene)
         self._env = (*env, self._cballs)
         self._hits = np.empty((4 * (G + len(self.env_names)) + len(self.self_pairs) + 8, 3), dtype=np.int64)
-        self._work = (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((len(sph), 3)), np.empty((G, 3)), np.empty(n), np.empty(n))
+        self._work = (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((len(sph), 3)), np.empty((G, 3)), np.empty(n), np.empty(n),
+                      np.zeros(G, dtype=np.bool_))
         self._scene_version = self.scene.version
+
+    @staticmethod
+    def _frame_spheres(sph, frame, grp_start, group_frame, n):
+        """Per chain frame: the bounding sphere (n + 1, 4) of every sphere on it (zero radius when
+        none), and the groups sorted by frame with their ranges (the kernels' first broad phase)."""
+        fsph = np.zeros((n + 1, 4))
+        for f in range(n + 1):
+            on = frame == f
+            if on.any():
+                fsph[f] = _bounding_sphere(sph[on])
+        order = np.argsort(group_frame, kind="stable").astype(np.int64)
+        starts = np.searchsorted(group_frame[order], np.arange(n + 2)).astype(np.int64)
+        return np.ascontiguousarray(fsph), np.ascontiguousarray(order), np.ascontiguousarray(starts)
 
     def _levers(self, sph, frame, m):
         """lever[j]: bound on the distance of any sphere point from the axis of joint j + 1."""
@@ -681,6 +709,103 @@ class SphereChecker:
     @cached_property
     def n_spheres(self) -> int:
         return int(self.model.spheres.shape[0])
+
+
+def exact_collisions(fast: SphereChecker, exact, Q, cap: int | None = None, chunk: int = 2048) -> np.ndarray:
+    """Indices of the states of ``Q`` (N, n) in collision, decided exactly (the final verification).
+
+    The broad phase is the sphere model without padding (:func:`_collision_kernels.configs_touch`,
+    all states in one call): spheres enclose the shapes, so a (link, obstacle) or (link, link)
+    pair whose spheres do not touch is free. python-fcl's narrow phase decides every other pair of
+    :attr:`SphereChecker.checked_pairs` and every world pair, with each object placed from one
+    vectorised forward-kinematics and quaternion pass over the states that need it. The answer is
+    the same as ``[i for i, q in enumerate(Q) if exact.in_collision(q)]`` (FCL's answer, exact),
+    at the cost of a few narrow-phase calls per state instead of FCL's broad phase over every
+    object. Stops after ``cap`` colliding states (None: all).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from robokit.models import load_urdf, ur10e_urdf_path
+    >>> from robokit.planning import CollisionChecker, Scene
+    >>> robot = load_urdf(ur10e_urdf_path())
+    >>> scene = Scene()
+    >>> scene.add_box("post", (0.1, 0.1, 0.8), np.array([[1, 0, 0, 0.7], [0, 1, 0, 0.17], [0, 0, 1, 0.4], [0, 0, 0, 1.0]]))
+    >>> Q = np.array([[2.1, -1.57, 1.57, -1.57, -1.57, 0.0], [3.1, -1.57, 1.57, -1.57, -1.57, 0.0]])  # the second hits the post
+    >>> fast, exact = SphereChecker(robot, scene), CollisionChecker(robot, scene)
+    >>> exact_collisions(fast, exact, Q).tolist(), [exact.in_collision(q) for q in Q]
+    ([1], [False, True])
+    """
+    import fcl
+
+    fast._sync()
+    exact._sync()
+    Q, _ = check_batch("Q", Q, fast.model.n_joints)
+    G = len(fast.group_links)
+    E = len(fast.env_names)
+    pairs = fast.checked_pairs
+    key = (id(exact), exact._version, fast._scene_version, id(pairs))
+    cached = getattr(fast, "_exact_lists", None)
+    if cached is None or cached[0] != key:
+        moving, index_of = exact._moving_objects()
+        world = {w[2]: w[0] for w in exact._world}
+        group_objs = [index_of.get(name, ()) for name in fast.group_links]
+        # per broad-phase column: a group's moving objects against a world object, or two groups' objects
+        world_objs = [world[name] for name in fast.env_names]
+        pair_objs = [(group_objs[ga], group_objs[gb]) for ga, gb in pairs]
+        fast._exact_lists = cached = (key, moving, group_objs, world_objs, pair_objs, exact)
+    _, moving, group_objs, world_objs, pair_objs, _ = cached
+    request = fcl.CollisionRequest()
+    bad = []
+    for c0 in range(0, len(Q), chunk):
+        Qc = np.ascontiguousarray(Q[c0 : c0 + chunk])
+        touch = np.zeros((len(Qc), G * E + len(pairs)), dtype=np.bool_)
+        K.configs_touch(Qc, fast._robot, fast._env, 0.0, fast._work, pairs, touch)
+        rows, cols = np.nonzero(touch)
+        if len(rows) == 0:
+            continue
+        need, starts = np.unique(rows, return_index=True)
+        t, wxyz = exact._moving_poses(Qc[need])
+        ends = np.append(starts[1:], len(rows))
+        placed = [-1] * len(moving)
+        collide, Result = fcl.collide, fcl.CollisionResult
+        for m, (i, a, b) in enumerate(zip(need.tolist(), starts.tolist(), ends.tolist())):
+            hit = False
+            for col in cols[a:b].tolist():
+                if col < G * E:
+                    A, w, B = group_objs[col // E], world_objs[col % E], None
+                else:
+                    (A, B), w = pair_objs[col - G * E], None
+                for o in A:
+                    if placed[o] != m:
+                        moving[o].setTranslation(t[m, o])
+                        moving[o].setQuatRotation(wxyz[m][o])
+                        placed[o] = m
+                if w is None:
+                    for o in B:
+                        if placed[o] != m:
+                            moving[o].setTranslation(t[m, o])
+                            moving[o].setQuatRotation(wxyz[m][o])
+                            placed[o] = m
+                    for oa in A:
+                        for ob in B:
+                            if collide(moving[oa], moving[ob], request, Result()) > 0:
+                                hit = True
+                                break
+                        if hit:
+                            break
+                else:
+                    for oa in A:
+                        if collide(moving[oa], w, request, Result()) > 0:
+                            hit = True
+                            break
+                if hit:
+                    break
+            if hit:
+                bad.append(c0 + int(i))
+                if cap is not None and len(bad) >= cap:
+                    return np.asarray(bad, dtype=np.int64)
+    return np.asarray(bad, dtype=np.int64)
 
 
 # what depends only on the robot (sphere fits, touch rates, pair tables) is cached under the
@@ -853,3 +978,43 @@ def _config_free_reference(checker: SphereChecker, q) -> bool:
         if np.any(d2 <= (A[:, None, 3] + B[None, :, 3]) ** 2):
             return False
     return True
+
+
+def _sphere_obstacle_reference(c, r, kind, ob):
+    """(k,) bool: which spheres (centres c (k, 3), radii r (k,)) touch one packed obstacle row."""
+    if kind == 0:
+        u = (c - ob[:3]) @ ob[3:12].reshape(3, 3)
+        d = np.maximum(np.abs(u) - ob[12:15], 0.0)
+        return (d**2).sum(axis=1) <= r**2
+    if kind == 1:
+        return ((c - ob[:3]) ** 2).sum(axis=1) <= (r + ob[3]) ** 2
+    if kind == 2:
+        w = c - ob[:3]
+        z = w @ ob[3:6]
+        rho = np.linalg.norm(w - z[:, None] * ob[3:6], axis=1)
+        return np.maximum(rho - ob[6], 0.0) ** 2 + np.maximum(np.abs(z) - ob[7], 0.0) ** 2 <= r**2
+    u = ob[3:6] - ob[:3]
+    t = np.clip(((c - ob[:3]) @ u) / max(u @ u, 1e-300), 0.0, 1.0)
+    e = c - ob[:3] - t[:, None] * u
+    return (e**2).sum(axis=1) <= (r + ob[6]) ** 2
+
+
+def _touch_reference(checker: SphereChecker, q, pad: float = 0.0) -> np.ndarray:
+    """Plain numpy twin of the kernel ``configs_touch`` for one state: the (G * E + P,) row."""
+    S = checker.world_spheres(q)
+    c, r = S[:, :3], S[:, 3] - checker.pad + pad
+    grp_start = checker._robot[8]
+    G = len(checker.group_links)
+    obstacles = [(kind, row) for kind, arr in enumerate(checker._env[:4]) for row in arr]
+    E = len(obstacles)
+    out = np.zeros(G * E + len(checker.checked_pairs), dtype=bool)
+    for g in range(G):
+        sl = slice(grp_start[g], grp_start[g + 1])
+        for o, (kind, row) in enumerate(obstacles):
+            out[g * E + o] = bool(_sphere_obstacle_reference(c[sl], r[sl], kind, row).any())
+    for k, (ga, gb) in enumerate(checker.checked_pairs):
+        A = slice(grp_start[ga], grp_start[ga + 1])
+        B = slice(grp_start[gb], grp_start[gb + 1])
+        d2 = ((c[A, None, :] - c[None, B, :]) ** 2).sum(axis=2)
+        out[G * E + k] = bool(np.any(d2 <= (r[A, None] + r[None, B]) ** 2))
+    return out

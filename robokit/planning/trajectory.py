@@ -268,17 +268,25 @@ def _end_vector(name: str, value, n: int) -> np.ndarray:
 
 def _hermite_cubic(q0, q1, v0, v1, T):
     """Coefficients (4, n) of the cubic with q, qd given at tau = 0 and tau = T (T > 0)."""
-    h = q1 - q0
-    return np.stack([q0, v0, (3.0 * h - (2.0 * v0 + v1) * T) / T**2, (-2.0 * h + (v0 + v1) * T) / T**3])
+    h = q1 - q0  # powers of T one at a time (T**k of a tiny move's duration would be subnormal)
+    return np.stack([q0, v0, (3.0 * h - (2.0 * v0 + v1) * T) / T / T, (-2.0 * h + (v0 + v1) * T) / T / T / T])
 
 
 def _hermite_quintic(q0, q1, v0, v1, a0, a1, T):
     """Coefficients (6, n) of the quintic with q, qd, qdd given at tau = 0 and tau = T (T > 0)."""
     h = q1 - q0
-    c3 = (20.0 * h - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * T**2) / (2.0 * T**3)
-    c4 = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) * T**2) / (2.0 * T**4)
-    c5 = (12.0 * h - 6.0 * (v1 + v0) * T + (a1 - a0) * T**2) / (2.0 * T**5)
+    c3 = 0.5 * (20.0 * h - (8.0 * v1 + 12.0 * v0) * T - (3.0 * a0 - a1) * T**2) / T / T / T
+    c4 = 0.5 * (-30.0 * h + (14.0 * v1 + 16.0 * v0) * T + (3.0 * a0 - 2.0 * a1) * T**2) / T / T / T / T
+    c5 = 0.5 * (12.0 * h - 6.0 * (v1 + v0) * T + (a1 - a0) * T**2) / T / T / T / T / T
     return np.stack([q0, v0, 0.5 * a0, c3, c4, c5])
+
+
+def _check_representable(c, T):
+    """A segment's coefficients grow like h / T^k: for durations below about 1e-60 s (moves of
+    1e-200 rad at their shortest duration) they leave the float range."""
+    if not np.isfinite(c).all():
+        raise LimitError(f"duration: {T!r} s is too short for these end conditions: the polynomial's "
+                         "coefficients overflow float64")
 
 
 def _segment_ends(q0, q1, duration):
@@ -318,6 +326,7 @@ def cubic(q0, q1, duration, v0=None, v1=None) -> Trajectory:
     q0, q1, T = _segment_ends(q0, q1, duration)
     n = q0.shape[0]
     c = _hermite_cubic(q0, q1, _end_vector("v0", v0, n), _end_vector("v1", v1, n), T)
+    _check_representable(c, T)
     return Trajectory(np.array([0.0, T]), c[None], kind="cubic")
 
 
@@ -350,6 +359,7 @@ def quintic(q0, q1, duration, v0=None, v1=None, a0=None, a1=None) -> Trajectory:
         _end_vector("v0", v0, n), _end_vector("v1", v1, n),
         _end_vector("a0", a0, n), _end_vector("a1", a1, n), T, c[0],
     )
+    _check_representable(c, T)
     return Trajectory._trusted(np.array([0.0, T]), c, "quintic")
 
 

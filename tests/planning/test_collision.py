@@ -144,3 +144,33 @@ def test_acm_on_the_ur10e_has_no_false_disables():
         assert acm.disabled.get(pair) != "never", f"{sorted(pair)} disabled as 'never' but collides"
     # the pairs that really can collide (forearm against the gripper, say) stay checked
     assert any(pair not in acm.disabled for pair in seen)
+
+
+def test_object_pose_kernel_matches_link_poses(toy_robot):
+    """The serial pose kernel of the exact check (chain frames, quaternions) = the numpy twin
+    through robot.link_poses, attached objects included (quaternions up to sign)."""
+    scene = Scene()
+    scene.add_box("part", (0.04, 0.04, 0.06), _T((0.5, 0.0, 0.2)))
+    scene.attach("part", "l6", T_link_object=_T((0.0, 0.0, 0.12)))
+    checker = CollisionChecker(toy_robot, scene)
+    Q = np.random.default_rng(0).uniform(-3.0, 3.0, size=(40, 6))
+    t, wxyz = checker._moving_poses(Q)
+    t_ref, wxyz_ref = checker._moving_poses_reference(Q)
+    assert checker._chain_objects() is not None  # the kernel path, not the fallback
+    assert t.shape == (40, len(toy_robot.collision_shapes) + 1, 3)
+    np.testing.assert_allclose(t, t_ref, atol=1e-12)
+    sign = np.sign(np.sum(wxyz * wxyz_ref, axis=-1, keepdims=True))
+    np.testing.assert_allclose(wxyz, sign * wxyz_ref, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(wxyz, axis=-1), 1.0, atol=1e-12)
+
+
+def test_in_collision_skips_disabled_pairs_but_finds_enabled_ones(toy_robot):
+    """The self check tests the enabled pairs one by one: a folded arm (l2 against l4) is found,
+    the always-touching adjacent pairs are not reported."""
+    checker = CollisionChecker(toy_robot, Scene())
+    assert not checker.in_collision(Q_UP)
+    Q = np.random.default_rng(1).uniform(-3.1, 3.1, size=(300, 6))
+    got = checker.in_collision_batch(Q)
+    ref = np.array([any(checker.pair_enabled(c.name_a, c.name_b) for c in checker.self_contacts_all(q)) for q in Q])
+    np.testing.assert_array_equal(got, ref)
+    assert got.any() and not got.all()

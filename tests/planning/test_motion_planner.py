@@ -180,3 +180,52 @@ def test_ur10e_cell_around_the_wall_every_seed_and_exactly_free():
         traj = result.trajectory
         Q = traj.sample(np.linspace(0.0, traj.duration, 600))[0]
         assert not fresh.in_collision_batch(Q).any()
+
+
+def test_wedged_state_retreats_straight_along_the_tool_axis(toy_robot):
+    """A state 3 mm below a plate (free for FCL, inside the padded spheres) is left by a straight
+    tip retreat: every step exactly free, the last state free by the spheres, orientation held."""
+    from robokit.planning import SphereChecker
+    from robokit.planning.motion_planner import _retreat
+
+    q = np.array([0.0, 0.6, 0.6, 0.3, 0.0, 0.0])
+    T_tip = toy_robot.fk(q)
+    T_plate = T_tip.copy()
+    T_plate[:3, 3] = T_tip[:3, 3] + T_tip[:3, 2] * (0.095 + 0.003 + 0.01)  # tool top at z = 0.095 in l6
+    scene = Scene()
+    scene.add_box("plate", (0.3, 0.3, 0.02), T_plate)
+    fast, exact = SphereChecker(toy_robot, scene), CollisionChecker(toy_robot, scene)
+    assert not exact.in_collision(q) and not fast.config_free(q)
+    path = _retreat(q, fast, exact, toy_robot, resolution=0.002)
+    assert path is not None and len(path) >= 2
+    np.testing.assert_array_equal(path[0], q)
+    assert fast.config_free(path[-1])
+    assert exact.path_in_collision(np.asarray(path), resolution=0.001) is None
+    T = toy_robot.fk(np.asarray(path))
+    np.testing.assert_allclose(T[:, :3, :3], np.broadcast_to(T_tip[:3, :3], T[:, :3, :3].shape), atol=1e-3)
+    moved = T[:, :3, 3] - T_tip[:3, 3]
+    along = moved @ T_tip[:3, 2]
+    assert along[-1] < -0.002  # backed away from the plate along -z of the tip
+    np.testing.assert_allclose(moved, along[:, None] * T_tip[:3, 2], atol=1e-3)
+
+
+def test_exact_tree_escape_leaves_a_wedged_state_exactly(toy_robot):
+    """The last escape, a small RRT with exactly checked edges, gets out of the same wedge: every
+    edge free for FCL at a fine step, the last state free by the padded spheres; same seed, same path."""
+    from robokit.planning import SphereChecker
+    from robokit.planning.motion_planner import _exact_tree_escape
+
+    q = np.array([0.0, 0.6, 0.6, 0.3, 0.0, 0.0])
+    T_tip = toy_robot.fk(q)
+    T_plate = T_tip.copy()
+    T_plate[:3, 3] = T_tip[:3, 3] + T_tip[:3, 2] * (0.095 + 0.003 + 0.01)
+    scene = Scene()
+    scene.add_box("plate", (0.3, 0.3, 0.02), T_plate)
+    fast, exact = SphereChecker(toy_robot, scene), CollisionChecker(toy_robot, scene)
+    path = _exact_tree_escape(q, fast, exact, np.random.default_rng(0), resolution=0.002)
+    assert path is not None and len(path) >= 2
+    np.testing.assert_array_equal(path[0], q)
+    assert fast.config_free(path[-1]) and not any(fast.config_free(p) for p in path[:-1])
+    assert exact.path_in_collision(np.asarray(path), resolution=0.001) is None
+    again = _exact_tree_escape(q, fast, exact, np.random.default_rng(0), resolution=0.002)
+    np.testing.assert_array_equal(np.asarray(path), np.asarray(again))

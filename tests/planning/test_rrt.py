@@ -117,3 +117,31 @@ def test_space_bad_input():
         SPACE.check([0.0, 0.0])
     with pytest.raises(LimitError):
         SPACE.discretize([0, 0, 0], [1, 1, 1], 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), n=st.integers(1, 6), count=st.integers(1, 300), grid=st.booleans())
+def test_kd_tree_nearest_equals_linear_scan(data, n, count, grid):
+    """The incremental k-d tree finds a nearest node (same distance as the linear scan and its
+    numpy twin), on bounded and circular joints, with duplicate and tied coordinates (grid)."""
+    from robokit.planning import _collision_kernels as K
+    from robokit.planning.rrt import _kd_arrays, nearest_reference
+
+    seed = data.draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    wraps = np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n)))
+    nodes = rng.uniform(-7.0, 7.0, size=(count, n))
+    if grid:
+        nodes = np.round(nodes)
+    kd = _kd_arrays(count + 5, n)
+    K.kd_build(kd, nodes, count, wraps)
+    for q in rng.uniform(-7.0, 7.0, size=(15, n)):
+        if grid:
+            q = np.round(q * 2.0) / 2.0
+        i, d = K.kd_query(kd, nodes, q, wraps)
+        j, e = K.linear_query(nodes, count, q, wraps)
+        r, f = nearest_reference(nodes, q, wraps)
+        assert d == e
+        assert abs(d - f) <= 1e-12
+        assert j == r or abs(e - f) <= 1e-12
+        assert nearest_reference(nodes[i : i + 1], q, wraps)[1] == pytest.approx(d, abs=1e-12)

@@ -203,3 +203,73 @@ def test_robot_caches_are_keyed_by_geometry_not_identity(toy_robot):
         q[int(meta[0])], q[int(meta[1])] = meta[2] + a * meta[3], meta[4] + b * meta[5]
         assert exact.pairs_in_collision(q, [("l2", "l4")]) == bool(blocked[a, b])
     assert blocked.any() and not blocked.all()
+
+
+def test_touch_kernel_matches_numpy_twin(toy_robot, mesh_file):
+    """configs_touch (the broad phase of the exact check) = its numpy twin, padded and not."""
+    from robokit.planning.spheres import _touch_reference
+
+    rng = np.random.default_rng(5)
+    model = SphereModel.from_robot(toy_robot)
+    for _ in range(4):
+        checker = SphereChecker(toy_robot, _random_scene(rng, mesh_file), model=model, deferred_pairs=(), use_tables=False)
+        Q = checker.space.sample(rng, 60)
+        G, E, P = len(checker.group_links), len(checker.env_names), len(checker.checked_pairs)
+        for pad in (0.0, 0.02):
+            touch = np.zeros((len(Q), G * E + P), dtype=bool)
+            K.configs_touch(Q, checker._robot, checker._env, pad, checker._work, checker.checked_pairs, touch)
+            ref = np.array([_touch_reference(checker, q, pad) for q in Q])
+            np.testing.assert_array_equal(touch, ref)
+        assert touch.any() and not touch.all()
+
+
+def test_exact_collisions_equals_fcl_state_by_state(toy_robot, mesh_file):
+    """The hybrid exact check (spheres clear pairs, FCL decides the rest) gives FCL's answer."""
+    from robokit.planning.spheres import exact_collisions
+
+    rng = np.random.default_rng(6)
+    model = SphereModel.from_robot(toy_robot)
+    hits = 0
+    for _ in range(6):
+        scene = _random_scene(rng, mesh_file)
+        fast = SphereChecker(toy_robot, scene, model=model)
+        exact = CollisionChecker(toy_robot, scene)
+        Q = fast.space.sample(rng, 150)
+        ref = np.flatnonzero(exact.in_collision_batch(Q))
+        got = exact_collisions(fast, exact, Q, chunk=64)
+        np.testing.assert_array_equal(got, ref)
+        np.testing.assert_array_equal(exact_collisions(fast, exact, Q, cap=2), ref[:2])
+        hits += len(ref)
+    assert hits > 0
+
+
+@pytest.mark.data
+@pytest.mark.slow
+def test_exact_collisions_equals_fcl_on_the_ur5_mbm_scenes():
+    if data_path("mbm") is None:
+        pytest.skip("needs ROBOKIT_DATA with the mbm/ folder")
+    from robokit.planning.mbm import load_mbm_problems, load_mbm_robot
+    from robokit.planning.spheres import exact_collisions
+
+    robot = load_mbm_robot()
+    model = SphereModel.from_robot(robot)
+    rng = np.random.default_rng(3)
+    for name in ("table_pick", "cage"):
+        problem = [p for p in load_mbm_problems(name) if p.valid][1]
+        fast = SphereChecker(robot, problem.scene, model=model, point_resolution=0.0)
+        exact = CollisionChecker(robot, problem.scene)
+        Q = np.vstack([fast.space.sample(rng, 80), np.clip(problem.start + 0.2 * rng.normal(size=(80, 6)), robot.lower, robot.upper)])
+        np.testing.assert_array_equal(exact_collisions(fast, exact, Q), np.flatnonzero(exact.in_collision_batch(Q)))
+
+
+def test_exact_collisions_rejects_bad_input(toy_robot):
+    from robokit.errors import NonFiniteError, ShapeError
+    from robokit.planning.spheres import exact_collisions
+
+    scene = Scene()
+    fast, exact = SphereChecker(toy_robot, scene), CollisionChecker(toy_robot, scene)
+    with pytest.raises(ShapeError, match="Q"):
+        exact_collisions(fast, exact, np.zeros((3, 5)))
+    with pytest.raises(NonFiniteError, match="Q"):
+        exact_collisions(fast, exact, np.full((2, 6), np.nan))
+    assert exact_collisions(fast, exact, np.zeros((0, 6))).tolist() == []

@@ -118,6 +118,12 @@ def test_shortest_polynomial_within_limits_and_reaches_the_goal(move):
     if np.all(q0 == q1):
         assert T == 0.0
         return
+    if np.abs(q1 - q0).max() < 1e-150:  # tiny moves: exact, or (below ~1e-200 rad) a clear error
+        try:
+            traj = (cubic if kind == "cubic" else quintic)(q0, q1, T)
+        except LimitError as exc:
+            assert "duration" in str(exc)
+            return
     traj = (cubic if kind == "cubic" else quintic)(q0, q1, T)
     t = np.linspace(0.0, T, 4001)
     q, qd, qdd = traj.sample(t)
@@ -363,3 +369,19 @@ def test_every_kind_derivatives_and_continuity(name):
             start = c[k + 1, order] * np.prod(np.arange(1, order + 1))
             scale = 1.0 + np.abs(end).max()
             np.testing.assert_allclose(end, start, atol=1e-8 * scale, err_msg=f"{name}: order {order} at break {k + 1}")
+
+
+@pytest.mark.parametrize("kind", ["cubic", "quintic"])
+def test_tiny_moves_stay_within_limits_or_raise(kind):
+    # a 4.6e-130 rad move lasts 5e-65 s: T**5 would be subnormal and the quintic 6 % over its limit
+    make = cubic if kind == "cubic" else quintic
+    for h in (4.6e-130, 1e-190):
+        q0, q1 = np.zeros(2), np.array([h, -0.5 * h])
+        T = shortest_polynomial_duration(q0, q1, 1.0, 1.0, kind=kind)
+        _, qd, qdd = make(q0, q1, T).sample(np.linspace(0.0, T, 2001))
+        ratio = max(np.abs(qd).max(), np.abs(qdd).max())
+        assert 1.0 - 1e-3 < ratio <= 1.0 + 1e-9
+    if kind == "quintic":  # 1e-300 rad: the coefficients (~ h / T^5) are beyond float64
+        T = shortest_polynomial_duration([0.0], [1e-300], 1.0, 1.0, kind=kind)
+        with pytest.raises(LimitError, match="duration"):
+            make([0.0], [1e-300], T)
