@@ -444,6 +444,7 @@ class CollisionChecker:
         self._sync()
         space = JointSpace.of(self.robot)
         path = check_array("path", path, (None, self.robot.n_joints))
+        self.robot.check_q(path, "path")
         for i in range(max(1, len(path) - 1)):
             states = space.discretize(path[i], path[min(i + 1, len(path) - 1)], resolution)
             for q in states:

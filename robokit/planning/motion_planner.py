@@ -222,6 +222,9 @@ def plan(robot, scene, start, goals, seed=0, time_limit: float = 1.0, params: Pl
         stats["time_total"] = time.perf_counter() - t0
         return _fail(PlanStatus.NO_IK_SOLUTION, n, "no IK solution within the joint limits for the goal pose(s)", stats)
 
+    for arg, given in (("exact_checker", exact_checker), ("sphere_checker", sphere_checker)):
+        if given is not None and (given.scene is not scene or given.robot is not robot):
+            raise InputError(f"{arg}: built for another robot or scene; pass one built for this robot and scene")
     exact = exact_checker if exact_checker is not None else CollisionChecker(robot, scene, acm=acm)
     fast = sphere_checker
     if fast is None:

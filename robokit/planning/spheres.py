@@ -741,6 +741,7 @@ def exact_collisions(fast: SphereChecker, exact, Q, cap: int | None = None, chun
     fast._sync()
     exact._sync()
     Q, _ = check_batch("Q", Q, fast.model.n_joints)
+    exact.robot.check_q(Q, "Q")  # like in_collision_batch: a state outside the limits is an error, not "free"
     G = len(fast.group_links)
     E = len(fast.env_names)
     pairs = fast.checked_pairs

@@ -92,6 +92,12 @@ def test_bad_configurations_raise(toy_robot, q, error):
         checker.distance(q)
 
 
+def test_path_outside_the_limits_raises(toy_robot):
+    checker = CollisionChecker(toy_robot, Scene())
+    with pytest.raises(LimitError, match="path"):
+        checker.path_in_collision(np.array([[0.0] * 6, [4.0, 0, 0, 0, 0, 0]]), resolution=0.01)
+
+
 def test_acm_round_trip_and_overrides(toy_robot, tmp_path):
     acm = compute_acm(toy_robot, n_samples=300, seed=0)
     assert acm.reason("l1", "l2") == "adjacent"

@@ -137,6 +137,17 @@ def test_bad_time_limit_and_seed_raise(toy_robot):
         plan(toy_robot, _wall_scene(), Q_A, Q_B, seed=None)
 
 
+def test_checkers_of_another_scene_raise(toy_robot):
+    """A checker built for another scene would verify the path against the wrong obstacles."""
+    from robokit.planning import CollisionChecker, SphereChecker
+
+    other = _wall_scene()
+    with pytest.raises(InputError, match="exact_checker"):
+        plan(toy_robot, _wall_scene(), Q_A, Q_B, exact_checker=CollisionChecker(toy_robot, other))
+    with pytest.raises(InputError, match="sphere_checker"):
+        plan(toy_robot, _wall_scene(), Q_A, Q_B, sphere_checker=SphereChecker(toy_robot, other))
+
+
 def _ur10e_cell():
     """benchmarks/compare_planning.py's UR10e cell: pedestal (floor to 0.1 m under base_link), table,
     cart deck, and a wall between the table and the cart."""

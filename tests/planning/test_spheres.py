@@ -263,7 +263,7 @@ def test_exact_collisions_equals_fcl_on_the_ur5_mbm_scenes():
 
 
 def test_exact_collisions_rejects_bad_input(toy_robot):
-    from robokit.errors import NonFiniteError, ShapeError
+    from robokit.errors import LimitError, NonFiniteError, ShapeError
     from robokit.planning.spheres import exact_collisions
 
     scene = Scene()
@@ -272,4 +272,6 @@ def test_exact_collisions_rejects_bad_input(toy_robot):
         exact_collisions(fast, exact, np.zeros((3, 5)))
     with pytest.raises(NonFiniteError, match="Q"):
         exact_collisions(fast, exact, np.full((2, 6), np.nan))
+    with pytest.raises(LimitError, match="Q"):
+        exact_collisions(fast, exact, np.array([[4.0, 0, 0, 0, 0, 0]]))
     assert exact_collisions(fast, exact, np.zeros((0, 6))).tolist() == []
