@@ -258,7 +258,9 @@ def config_free(q, robot, env, pad, work):
         for i in range(3):
             gcen[g, i] = p[f, i] + R[f, i, 0] * grp[g, 0] + R[f, i, 1] * grp[g, 1] + R[f, i, 2] * grp[g, 2]
         placed[g] = False
-    # robot against the world: frame sphere, then group sphere, then the group's spheres, per obstacle
+    # robot against the world: frame sphere, then group sphere, then the group's spheres, per obstacle.
+    # One block per obstacle kind on purpose: one loop over the kinds through _sphere_hits_obstacle
+    # gives the same answers but made 1000 UR5 state checks 2.2x slower (2.97 vs 1.35 ms, 19:15 UTC)
     for f in range(fsph.shape[0]):
         if fg_start[f] == fg_start[f + 1]:
             continue

@@ -977,13 +977,24 @@ def _face_plane_points(rows, cols, v, zw, band, z_face, params: DetectionParams,
     """World x-y (mm, float32 (M, 2)) where the rays of the top face's bright pixels in the height
     ``band`` (the tight band: a lower face a few mm down stays out, so that the outline test of
     :func:`_measure` still sees it) meet the face's plane ``z = z_face``."""
+    face = band & (v >= _brightness_floor(v, band, params.face_brightness))
+    xy, _, _ = _rays_on_plane(rows[face], cols[face], z_face, camera, T_world_camera)
+    return (1000.0 * xy).astype(np.float32)
+
+
+def _brightness_floor(v, band, brightness: float) -> float:
+    """``brightness`` times the lower median of the HSV values ``v`` of the ``band`` pixels (0 if none)."""
     vb = np.sort(v[band])
-    v_min = params.face_brightness * float(vb[(vb.size + 1) // 2 - 1]) if vb.size else 0.0
-    face = band & (v >= v_min)
-    d = camera.normalized_rays(cols[face].astype(np.float64), rows[face].astype(np.float64)) @ T_world_camera[:3, :3].T
+    return brightness * float(vb[(vb.size + 1) // 2 - 1]) if vb.size else 0.0
+
+
+def _rays_on_plane(rows, cols, z_face, camera: PinholeCamera, T_world_camera: np.ndarray):
+    """Where the pixels' rays meet the plane ``z = z_face``: (world x-y (M, 2) m, ray parameters
+    ``s`` (M,), the rays' world z components ``d_z`` (M,), optical z of each ray 1)."""
+    d = camera.normalized_rays(cols.astype(np.float64), rows.astype(np.float64)) @ T_world_camera[:3, :3].T
     eye = T_world_camera[:3, 3]
     s = (z_face - eye[2]) / d[:, 2]
-    return (1000.0 * (eye[:2] + s[:, None] * d[:, :2])).astype(np.float32)
+    return eye[:2] + s[:, None] * d[:, :2], s, d[:, 2]
 
 
 def _face_centre_any(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera):
@@ -997,16 +1008,12 @@ def _face_centre_any(rows, cols, v, zw, band, z_face, tol, brightness, camera, T
 
 def _face_centre_numpy(rows, cols, v, zw, band, z_face, tol, brightness, camera, T_world_camera):
     """Numpy twin of :func:`robokit.vision._kernels.face_centre_kernel` (any distortion): world (x, y), m."""
-    vb = np.sort(v[band])
-    v_min = brightness * float(vb[(vb.size + 1) // 2 - 1])  # the lower median
-    face = (v >= v_min) & ~(np.abs(zw - z_face) > tol)
+    face = (v >= _brightness_floor(v, band, brightness)) & ~(np.abs(zw - z_face) > tol)
     if not face.any():
         return np.nan, np.nan
-    d = camera.normalized_rays(cols[face].astype(np.float64), rows[face].astype(np.float64)) @ T_world_camera[:3, :3].T
-    eye = T_world_camera[:3, 3]
-    s = (z_face - eye[2]) / d[:, 2]
-    w = s * s / np.abs(d[:, 2])
-    c = eye[:2] + (w @ (s[:, None] * d[:, :2])) / w.sum()
+    xy, s, dz = _rays_on_plane(rows[face], cols[face], z_face, camera, T_world_camera)
+    w = s * s / np.abs(dz)  # the area of each pixel's patch of the plane
+    c = (w @ xy) / w.sum()
     return float(c[0]), float(c[1])
 
 
